@@ -1,0 +1,57 @@
+# kicklib: two commands for a newcomer (see README.md)
+#   make book   set up .venv, build the HTML book into _build/html
+#   make test   set up .venv, run every test (library, notebooks, built HTML in a browser)
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.kicklib-installed
+# the real CMU trials for the tests: the shared copy when it is there, else the download cache
+KICKLIB_DATA_DIR ?= $(firstword $(wildcard $(CURDIR)/../shared/data/cmu_subject10))
+export KICKLIB_DATA_DIR
+
+.PHONY: setup book test test-lib test-notebooks test-html browser lab lint bench clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	@touch $(STAMP)
+
+book: setup
+	$(VENV)/bin/jupyter-book build . --path-output . --keep-going
+	@$(PY) -c "import pathlib,sys; p=pathlib.Path('_build/html/index.html'); sys.exit(0 if p.exists() else 'book build produced no _build/html/index.html')"
+	@echo "The book is built: open file://$(CURDIR)/_build/html/index.html"
+
+test: setup lint test-lib test-notebooks test-html
+
+test-lib: setup
+	$(PY) -m pytest -q tests
+
+test-notebooks: setup
+	$(PY) -m pytest -q --nbval-lax --nbval-current-env -p no:cacheprovider book/
+
+# the browser test needs Debian's chromium; install it when it is missing (root, apt-get)
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing Debian's chromium for the HTML test"; \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	  else sudo apt-get update -qq && sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; fi; }
+
+test-html: setup browser book
+	$(PY) -m pytest -q -p no:cacheprovider html_tests
+
+lab: setup
+	$(VENV)/bin/jupyter lab book/
+
+lint: setup
+	$(VENV)/bin/ruff check kicklib tests html_tests benchmarks
+
+bench: setup
+	$(PY) benchmarks/bench_aba.py
+
+clean:
+	rm -rf _build .pytest_cache

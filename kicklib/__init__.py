@@ -1,0 +1,12 @@
+"""kicklib: forward-dynamics optimisation of a muscle-driven kicking leg.
+
+A reproduction of Stelzer & von Stryk, *Human Kicking Motion Using Efficient Forward Dynamics
+Simulation and Optimization*: planar multibody dynamics (ABA/RNEA/CRBA), Hill-type muscles,
+the paper's two-joint five-muscle leg and DIRCOL-style direct collocation.
+"""
+
+from .leg import Leg, SimulationResult, default_parameters
+from .multibody import PlanarChain
+
+__all__ = ["Leg", "PlanarChain", "SimulationResult", "default_parameters"]
+__version__ = "0.1.0"

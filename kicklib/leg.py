@@ -1,0 +1,333 @@
+"""The paper's planar leg: thigh and shank+foot hanging from a fixed hip, five muscle groups.
+
+State ``x = (q1, q2, q1_dot, q2_dot, gamma_HFL, gamma_GLU, gamma_HAM, gamma_RF, gamma_VAS)``
+(nx = 9, as in Stelzer & von Stryk, Sec. V.A) and control ``u`` = the five neural excitations
+(nu = 5). ``q1`` is hip flexion and ``q2`` knee flexion (positive = flexed), rad.
+
+Equations of motion (paper eq. 1, no contact):
+
+    M(q) q_ddot = tau_muscle(q, q_dot, gamma) + tau_passive(q) - d q_dot - C(q, q_dot) - G(q)
+    tau_muscle  = R(q)^T F,    R = -d l_MTU / d q   (moment arms, by automatic differentiation)
+    gamma_dot   = c1 (c2 u - gamma)
+
+solved for ``q_ddot`` by the Articulated Body Algorithm (:meth:`PlanarChain.aba`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .multibody import PlanarChain, entries, is_symbolic, stack
+from .muscle import JointCrossing, Muscle, activation_rate, riener_edrich_passive
+
+MUSCLE_NAMES = ("HFL", "GLU", "HAM", "RF", "VAS")
+JOINT_NAMES = ("hip", "knee")
+STATE_NAMES = ("hip_flexion", "knee_flexion", "hip_velocity", "knee_velocity",
+               *(f"gamma_{m}" for m in MUSCLE_NAMES))
+DEFAULT_PARAMETER_FILE = "leg.toml"
+
+
+def default_parameters() -> dict:
+    """A fresh copy of the default parameter set (``kicklib/data/leg.toml``) as a dict."""
+    text = resources.files("kicklib.data").joinpath(DEFAULT_PARAMETER_FILE).read_text()
+    return tomllib.loads(text)
+
+
+def _number(table: dict, key: str, where: str, *, positive=True, allow_zero=False) -> float:
+    if key not in table:
+        raise ValueError(f"{where}: missing parameter '{key}'")
+    val = table[key]
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+        raise ValueError(f"{where}: parameter '{key}' = {val!r} is not a finite number")
+    if positive and (val < 0 or (val == 0 and not allow_zero)):
+        raise ValueError(f"{where}: parameter '{key}' = {val} must be "
+                         f"{'non-negative' if allow_zero else 'positive'}")
+    return float(val)
+
+
+def _table(parent: dict, key: str, where: str) -> dict:
+    val = parent.get(key)
+    if not isinstance(val, dict):
+        raise ValueError(f"{where}: missing table [{key}]")
+    return val
+
+
+def _crossing(spec: dict, where: str) -> JointCrossing:
+    joint = spec.get("joint")
+    if joint not in JOINT_NAMES:
+        raise ValueError(f"{where}: 'joint' = {joint!r} is not one of {JOINT_NAMES}")
+    where = f"{where} ({joint})"
+    sign = spec.get("sign")
+    if sign not in (1, -1):
+        raise ValueError(f"{where}: 'sign' = {sign!r} must be +1 (flexor) or -1 (extensor)")
+    kwargs = dict(joint=JOINT_NAMES.index(joint), sign=sign,
+                  r_max=_number(spec, "r_max", where),
+                  phi_ref=math.radians(_number(spec, "phi_ref_deg", where)),
+                  rho=_number(spec, "rho", where))
+    variable = [k for k in ("r_min", "phi_max_deg", "phi_min_deg") if k in spec]
+    if variable:
+        if len(variable) != 3:
+            raise ValueError(f"{where}: a variable moment arm needs r_min, phi_max_deg and "
+                             f"phi_min_deg; only {variable} given")
+        r_min = _number(spec, "r_min", where)
+        if r_min > kwargs["r_max"]:
+            raise ValueError(f"{where}: r_min = {r_min} exceeds r_max = {kwargs['r_max']}")
+        phi_max, phi_min = (math.radians(_number(spec, k, where))
+                            for k in ("phi_max_deg", "phi_min_deg"))
+        if phi_max == phi_min:
+            raise ValueError(f"{where}: phi_max_deg and phi_min_deg must differ")
+        kwargs.update(r_min=r_min, phi_max=phi_max, phi_min=phi_min)
+    unknown = set(spec) - {"joint", "sign", "r_max", "phi_ref_deg", "rho", "r_min",
+                           "phi_max_deg", "phi_min_deg"}
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {sorted(unknown)}")
+    return JointCrossing(**kwargs)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A forward simulation: times ``t`` (K,), states ``x`` (9, K), excitations ``u`` (5, K)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+
+    @property
+    def hip(self) -> np.ndarray:
+        return self.x[0]
+
+    @property
+    def knee(self) -> np.ndarray:
+        return self.x[1]
+
+
+class Leg:
+    """The planar two-segment leg with five Hill-type muscle groups.
+
+    ``Leg()`` uses the default parameters; ``Leg.from_file(path)`` a TOML file of the same form;
+    ``Leg.from_dict(params)`` a dict (e.g. :func:`default_parameters`, modified)."""
+
+    nx = 9
+    nu = 5
+    muscle_names = MUSCLE_NAMES
+    joint_names = JOINT_NAMES
+    state_names = STATE_NAMES
+
+    def __init__(self, params: dict | None = None, source: str = "kicklib/data/leg.toml"):
+        self.source = source
+        self.params = copy.deepcopy(params if params is not None else default_parameters())
+        p, src = self.params, source
+        model = _table(p, "model", src)
+        segs = _table(p, "segments", src)
+        links = [_table(segs, name, f"{src} [segments]") for name in ("thigh", "shank")]
+        values = {key: [_number(seg, key, f"{src} [segments.{name}]", allow_zero=key != "mass")
+                        for seg, name in zip(links, ("thigh", "shank"))]
+                  for key in ("mass", "length", "com", "inertia")}
+        self.chain = PlanarChain(values["length"], values["mass"], values["com"],
+                                 values["inertia"], _number(model, "gravity", f"{src} [model]"))
+        act = _table(p, "activation", src)
+        self.c1 = _number(act, "c1", f"{src} [activation]")
+        self.c2 = _number(act, "c2", f"{src} [activation]")
+        self.preactivation = _number(act, "preactivation", f"{src} [activation]",
+                                     allow_zero=True)
+        if self.preactivation > 1:
+            raise ValueError(f"{src} [activation]: 'preactivation' = {self.preactivation} > 1")
+        passive = _table(p, "passive", src)
+        if passive.get("model") != "riener_edrich_1999":
+            raise ValueError(f"{src} [passive]: 'model' = {passive.get('model')!r}; the only "
+                             "implemented model is 'riener_edrich_1999'")
+        self.knee_stop_rate = _number(passive, "knee_stop_rate", f"{src} [passive]")
+        self.damping = tuple(_number(passive, f"damping_{j}", f"{src} [passive]",
+                                     allow_zero=True) for j in JOINT_NAMES)
+        specs = p.get("muscles")
+        if not isinstance(specs, list):
+            raise ValueError(f"{src}: missing [[muscles]] entries")
+        names = [m.get("name") for m in specs]
+        for name in names:
+            if name not in MUSCLE_NAMES:
+                raise ValueError(f"{src} [[muscles]]: unknown muscle name {name!r}; expected "
+                                 f"{MUSCLE_NAMES}")
+        if tuple(names) != MUSCLE_NAMES:
+            raise ValueError(f"{src} [[muscles]]: muscles must be {MUSCLE_NAMES} in this order, "
+                             f"got {tuple(names)}")
+        self.muscles: tuple[Muscle, ...] = tuple(self._muscle(m, src) for m in specs)
+        self._build_geometry()
+
+    @staticmethod
+    def _muscle(spec: dict, src: str) -> Muscle:
+        where = f"{src} [[muscles]] {spec['name']}"
+        crossings = spec.get("crossings")
+        if not isinstance(crossings, list) or not crossings:
+            raise ValueError(f"{where}: missing 'crossings'")
+        return Muscle(name=spec["name"],
+                      max_force=_number(spec, "max_force", where),
+                      optimal_length=_number(spec, "optimal_length", where),
+                      slack_length=_number(spec, "slack_length", where, allow_zero=True),
+                      max_velocity=_number(spec, "max_velocity", where),
+                      crossings=tuple(_crossing(c, where) for c in crossings))
+
+    @classmethod
+    def from_file(cls, path) -> Leg:
+        """A leg from a TOML parameter file (same form as ``kicklib/data/leg.toml``)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"leg parameter file {path} does not exist")
+        try:
+            params = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"leg parameter file {path} is not valid TOML: {err}") from err
+        return cls(params, source=str(path))
+
+    @classmethod
+    def from_dict(cls, params: dict, source: str = "<dict>") -> Leg:
+        return cls(params, source=source)
+
+    # --- geometry: lengths and moment arms (AD) --------------------------------------------
+
+    def _build_geometry(self) -> None:
+        q = ca.SX.sym("q", 2)
+        phi = [math.pi - q[0], math.pi - q[1]]
+        l_mtu = ca.vertcat(*[m.mtu_length(phi) for m in self.muscles])
+        l_ce = ca.vertcat(*[m.fibre_length(phi) for m in self.muscles])
+        # moment arms r = -d l_MTU / d q (paper: muscle paths define lines of action)
+        self._geometry = ca.Function("geometry", [q],
+                                     [l_mtu, -ca.jacobian(l_mtu, q), l_ce, ca.jacobian(l_ce, q)],
+                                     ["q"], ["l_mtu", "moment_arms", "l_ce", "dl_ce_dq"])
+
+    def _geom(self, q):
+        q = entries(q, 2)
+        if is_symbolic(*q):
+            return self._geometry(ca.vertcat(*q))
+        qa = np.array([np.asarray(v, dtype=float) for v in q])
+        if qa.ndim == 1:
+            l_mtu, arms, l_ce, dl_dq = (np.array(o) for o in self._geometry(qa))
+            return [l_mtu.ravel(), arms, l_ce.ravel(), dl_dq]
+        k = qa.shape[1]
+        l_mtu, arms, l_ce, dl_dq = (np.array(o) for o in self._geometry.map(k)(qa))
+        # mapped matrix outputs are concatenated side by side: (5, 2k) -> (5, 2, k)
+        return [l_mtu, arms.reshape(5, k, 2).transpose(0, 2, 1), l_ce,
+                dl_dq.reshape(5, k, 2).transpose(0, 2, 1)]
+
+    def mtu_lengths(self, q):
+        """Muscle-tendon lengths (5,) in m."""
+        return self._geom(q)[0]
+
+    def moment_arms(self, q):
+        """Moment arms ``R[m, j] = -d l_MTU,m / d q_j`` (5 x 2, m; + = flexion)."""
+        return self._geom(q)[1]
+
+    def fibre_lengths(self, q):
+        """Contractile element lengths (5,) in m (rigid tendon)."""
+        return self._geom(q)[2]
+
+    def fibre_velocities(self, q, qd):
+        """Contractile element velocities ``d l_CE/dq * q_dot`` (5,), m/s, lengthening +."""
+        g = self._geom(q)
+        qd = entries(qd, 2)
+        return g[3][:, 0] * qd[0] + g[3][:, 1] * qd[1] if not is_symbolic(*qd) else \
+            ca.mtimes(g[3], ca.vertcat(*qd))
+
+    # --- forces and torques ------------------------------------------------------------------
+
+    def muscle_forces(self, x):
+        """MTU forces (5,) in N from the state."""
+        xs = entries(x, self.nx)
+        q, qd, gamma = xs[0:2], xs[2:4], xs[4:9]
+        _, _, l_ce, dl_dq = self._geom(q)
+        forces = []
+        for i, m in enumerate(self.muscles):
+            v_ce = dl_dq[i, 0] * qd[0] + dl_dq[i, 1] * qd[1]
+            forces.append(m.force(gamma[i], l_ce[i], v_ce))
+        return stack(forces)
+
+    def muscle_torques(self, x):
+        """Joint torques of the muscles ``R^T F`` (2,), Nm, + = flexion."""
+        xs = entries(x, self.nx)
+        R = self._geom(xs[0:2])[1]
+        F = entries(self.muscle_forces(xs), 5)
+        return stack([sum(R[m, j] * F[m] for m in range(5)) for j in range(2)])
+
+    def passive_torques(self, q):
+        """Passive joint torques (2,), Nm (Riener & Edrich 1999), + = flexion."""
+        q = entries(q, 2)
+        return stack(riener_edrich_passive(q[0] * (180 / math.pi), q[1] * (180 / math.pi),
+                                           knee_stop_rate=self.knee_stop_rate))
+
+    def joint_torques(self, x):
+        """Total applied joint torques (2,), Nm: muscles ``R^T F``, passive elastic moments
+        (Riener & Edrich 1999) and viscous joint damping ``-d q_dot``."""
+        xs = entries(x, self.nx)
+        tm, tp = entries(self.muscle_torques(xs), 2), entries(self.passive_torques(xs[0:2]), 2)
+        return stack([tm[j] + tp[j] - self.damping[j] * xs[2 + j] for j in range(2)])
+
+    def isometric_torques(self, q, gamma: float = 1.0):
+        """Joint torques of each muscle alone at rest (5 x 2, Nm): ``R[m, j] * F_m``."""
+        R = self.moment_arms(q)
+        l_ce = self.fibre_lengths(q)
+        out = np.zeros((5, 2))
+        for i, m in enumerate(self.muscles):
+            out[i] = np.asarray(R[i]).ravel() * float(m.force(gamma, float(l_ce[i]), 0.0))
+        return out
+
+    # --- dynamics ----------------------------------------------------------------------------
+
+    def rhs(self, x, u):
+        """State derivative ``x_dot = f(x, u)`` (9,): numbers in, numbers out; CasADi in,
+        CasADi out."""
+        xs, us = entries(x, self.nx), entries(u, self.nu)
+        q, qd, gamma = xs[0:2], xs[2:4], xs[4:9]
+        qdd = entries(self.chain.aba(q, qd, self.joint_torques(xs)), 2)
+        gamma_dot = [activation_rate(us[i], gamma[i], self.c1, self.c2) for i in range(5)]
+        return stack([qd[0], qd[1], qdd[0], qdd[1], *gamma_dot])
+
+    @property
+    def rhs_function(self) -> ca.Function:
+        """``f(x, u)`` as a CasADi SX Function (built once), for fast numeric evaluation."""
+        if not hasattr(self, "_rhs_fn"):
+            x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
+            self._rhs_fn = ca.Function("leg_rhs", [x, u], [self.rhs(x, u)], ["x", "u"], ["xdot"])
+        return self._rhs_fn
+
+    def rest_state(self, hip_flexion: float, knee_flexion: float, gamma=None) -> np.ndarray:
+        """A state at rest at the given angles, all calcium states at ``gamma``
+        (default: the preactivation)."""
+        g = self.preactivation if gamma is None else gamma
+        return np.array([hip_flexion, knee_flexion, 0.0, 0.0, *([g] * 5)], dtype=float)
+
+    def simulate(self, u_of_t, x0, t_end: float, n_out: int = 201, rtol: float = 1e-9,
+                 atol: float = 1e-11) -> SimulationResult:
+        """Forward simulation under excitations ``u_of_t(t) -> (5,)`` from ``x0`` to ``t_end``.
+
+        Integrates ``x_dot = f(x, u(t))`` with SciPy's LSODA (adaptive, stiff-aware) on the
+        compiled CasADi right-hand side; raises ``RuntimeError`` if the integrator fails."""
+        from scipy.integrate import solve_ivp
+
+        x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (self.nx,):
+            raise ValueError(f"simulate: x0 has shape {x0.shape}, expected ({self.nx},)")
+        if not (t_end > 0):
+            raise ValueError(f"simulate: t_end = {t_end} must be positive")
+        u_check = np.asarray(u_of_t(0.0), dtype=float)
+        if u_check.shape != (self.nu,):
+            raise ValueError(f"simulate: u_of_t(0) has shape {u_check.shape}, expected (5,)")
+        f = self.rhs_function
+
+        def fun(t, x):
+            return np.asarray(f(x, np.asarray(u_of_t(t), dtype=float))).ravel()
+
+        t_eval = np.linspace(0.0, t_end, n_out)
+        sol = solve_ivp(fun, (0.0, t_end), x0, method="LSODA", t_eval=t_eval, rtol=rtol,
+                        atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"simulate: integration failed at t = {sol.t[-1]:.4f} s: "
+                               f"{sol.message}")
+        u = np.array([np.asarray(u_of_t(t), dtype=float) for t in sol.t]).T
+        return SimulationResult(sol.t, sol.y, u)
