@@ -5,8 +5,10 @@ Simulation and Optimization*: planar multibody dynamics (ABA/RNEA/CRBA), Hill-ty
 the paper's two-joint five-muscle leg and DIRCOL-style direct collocation.
 """
 
+from .collocation import Collocation, OptimalControlProblem, Solution, SolveError, solve_refined
 from .leg import Leg, SimulationResult, default_parameters
 from .multibody import PlanarChain
 
-__all__ = ["Leg", "PlanarChain", "SimulationResult", "default_parameters"]
+__all__ = ["Collocation", "Leg", "OptimalControlProblem", "PlanarChain", "SimulationResult",
+           "Solution", "SolveError", "default_parameters", "solve_refined"]
 __version__ = "0.1.0"

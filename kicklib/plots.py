@@ -82,3 +82,144 @@ def isometric_torque_maps(leg, n: int = 41):
         fig.colorbar(im, ax=axes[j, :].tolist(), label=f"{leg.joint_names[j]} torque [Nm]",
                      shrink=0.9)
     return fig
+
+
+def joint_angles(solution, measured=None, ax=None, label="optimisation"):
+    """Hip and knee angles over time (the paper's Figures 2 and 4): solid = optimisation,
+    dashed = a measured kick (any object with ``t``, ``hip``, ``knee``), when given."""
+    fig, axes = _axes(ax, ncols=2, figsize=(9, 3.4))
+    t = np.linspace(0, solution.tf, 200)
+    x = solution.state(t)
+    for j, (axis, name) in enumerate(zip(axes, ("hip", "knee"))):
+        axis.plot(t, np.degrees(x[j]), "-", color="k", label=label)
+        if measured is not None:
+            axis.plot(measured.t, np.degrees(getattr(measured, name)), "--", color="tab:red",
+                      label="measurement")
+        axis.set(xlabel="t [s]", ylabel=f"{name} flexion [deg]", title=name)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def activations(solution, muscle_names=("HFL", "GLU", "HAM", "RF", "VAS"), calcium=True):
+    """Excitations u (solid) and calcium gamma (dashed) of the five muscles (paper Fig. 3/5)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(muscle_names), figsize=(13, 2.8), sharey=True)
+    t = np.linspace(0, solution.tf, 200)
+    u, x = solution.control(t), solution.state(t)
+    for i, (ax, name) in enumerate(zip(axes, muscle_names)):
+        c = MUSCLE_COLOURS.get(name, "k")
+        ax.plot(t, u[i], "-", color=c, label="excitation u")
+        if calcium:
+            ax.plot(t, x[4 + i], "--", color=c, label=r"calcium $\gamma$")
+        ax.set(title=name, xlabel="t [s]", ylim=(-0.05, 1.05))
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def stick_frames(leg, solution, n: int = 9, ax=None):
+    """Overlaid stick figures of a motion, light (early) to dark (late)."""
+    fig, ax = _axes(ax, figsize=(4.5, 5))
+    for k, t in enumerate(np.linspace(0, solution.tf, n)):
+        q = solution.state([t])[:2, 0]
+        draw_leg(leg, q, ax=ax, color=str(0.8 - 0.8 * k / (n - 1)))
+    ax.set_title(f"t = 0 .. {solution.tf:.3f} s")
+    return fig
+
+
+def kick_animation(leg, solutions, labels=None, frames: int = 30):
+    """A frame player (``FuncAnimation.to_jshtml``, works in static HTML) of one or several
+    solutions side by side: stick figure and joint angles up to the current time."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    sols = solutions if isinstance(solutions, (list, tuple)) else [solutions]
+    labels = labels or [f"tf = {s.tf:.3f} s" for s in sols]
+    fig, (ax_leg, ax_q) = plt.subplots(1, 2, figsize=(8, 3.8))
+    (line,) = ax_leg.plot([], [], "-o", lw=3, color="k")
+    ax_leg.set(xlim=(-0.3, 0.95), ylim=(-0.95, 0.15), aspect="equal", xlabel="x [m]",
+               ylabel="y [m]")
+    tmax = max(s.tf for s in sols)
+    for s in sols:
+        t = np.linspace(0, s.tf, 100)
+        ax_q.plot(t, np.degrees(s.state(t)[0]), color="tab:blue", alpha=0.4)
+        ax_q.plot(t, np.degrees(s.state(t)[1]), color="tab:green", alpha=0.4)
+    cursor = ax_q.axvline(0, color="k", lw=0.8)
+    ax_q.set(xlabel="t [s]", ylabel="angle [deg] (blue hip, green knee)", xlim=(0, tmax))
+    title = ax_leg.set_title("")
+    fig.tight_layout()
+
+    def update(k):
+        s = sols[0]
+        t = s.tf * k / (frames - 1)
+        pts = np.array([[float(a), float(b)] for a, b in
+                        leg.chain.joint_positions(s.state([t])[:2, 0])])
+        line.set_data(pts[:, 0], pts[:, 1])
+        cursor.set_xdata([t, t])
+        title.set_text(f"{labels[0]}, t = {t:.3f} s")
+        return line, cursor, title
+
+    anim = FuncAnimation(fig, update, frames=frames, interval=60, blit=False)
+    html = anim.to_jshtml(default_mode="once")
+    plt.close(fig)
+    return html
+
+
+def sweep_player(leg, solutions, labels, ylabel="angle [deg]", measured=None):
+    """A frame player over a parameter sweep (e.g. effort weight c or grid size): frame i
+    shows solution i's joint angles (and the measurement, if given)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    lines = []
+    for j, (ax, name) in enumerate(zip(axes, ("hip", "knee"))):
+        if measured is not None:
+            ax.plot(measured.t, np.degrees(getattr(measured, name)), "--", color="tab:red",
+                    label="measurement")
+        (ln,) = ax.plot([], [], "k-", label="optimisation")
+        lines.append(ln)
+        lo = min(np.degrees(s.x[j]).min() for s in solutions) - 5
+        hi = max(np.degrees(s.x[j]).max() for s in solutions) + 5
+        ax.set(xlim=(0, max(s.tf for s in solutions)), ylim=(lo, hi), xlabel="t [s]",
+               ylabel=f"{name} {ylabel}", title=name)
+    axes[0].legend(fontsize=8)
+    title = fig.suptitle("")
+    fig.tight_layout()
+
+    def update(i):
+        s = solutions[i]
+        t = np.linspace(0, s.tf, 150)
+        x = s.state(t)
+        for j in range(2):
+            lines[j].set_data(t, np.degrees(x[j]))
+        title.set_text(labels[i])
+        return (*lines, title)
+
+    anim = FuncAnimation(fig, update, frames=len(solutions), interval=400)
+    html = anim.to_jshtml(default_mode="once")
+    plt.close(fig)
+    return html
+
+
+def sparsity(collocation, ax=None):
+    """Sparsity of the NLP's constraint Jacobian and of the Lagrangian's Hessian."""
+    import casadi as ca
+
+    fig, axes = _axes(ax, ncols=2, figsize=(9, 4.2))
+    w, g, f = collocation.nlp["x"], collocation.nlp["g"], collocation.nlp["f"]
+    jac = ca.jacobian(g, w).sparsity()
+    lam = ca.SX.sym("lam", g.numel())
+    hess = ca.hessian(f + ca.dot(lam, g), w)[0].sparsity()
+    for axis, sp, name in ((axes[0], jac, "constraint Jacobian"),
+                           (axes[1], hess, "Hessian of the Lagrangian")):
+        rows, cols = sp.get_triplet()
+        axis.plot(cols, rows, ",", color="k")
+        axis.set(xlim=(-1, sp.size2()), ylim=(sp.size1(), -1),
+                 title=f"{name}: {sp.size1()}x{sp.size2()}, {sp.nnz()} nonzeros",
+                 xlabel="variable")
+        axis.title.set_fontsize(9)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,455 @@
+"""Direct collocation as in DIRCOL (von Stryk 1993, 2001): one sparse NLP for states and controls.
+
+Optimal control problem (paper Sec. IV.B):
+
+    minimise   phi(x(tf), tf) + integral_0^tf L(x, u, t) dt
+    subject to x' = f(x, u, t),   r(x(0), x(tf), tf) = 0,   g_lo <= g(x, u, t) <= g_hi,
+               x_lo <= x <= x_hi,  u_lo <= u <= u_hi,   tf fixed or free.
+
+Transcription on N grid points t_k = tf * k / (N - 1), h = tf / (N - 1):
+
+* NLP variables: x_k, u_k (k = 0..N-1) and tf; fixed boundary values are equal bounds
+  (IPOPT removes them, and they are not counted as variables, as in the paper's Table 1).
+* Controls piecewise linear; states piecewise cubic Hermite through (x_k, f_k), (x_k+1, f_k+1).
+* The ODE is enforced at the interval midpoints (cubic collocation at Lobatto points):
+
+      x_c = (x_k + x_k+1)/2 + h (f_k - f_k+1)/8,        u_c = (u_k + u_k+1)/2
+      0 = [ 3/(2h) (x_k+1 - x_k) - (f_k + f_k+1)/4 - f(x_c, u_c) ] / x_scale    (nx per interval)
+
+  which is Hermite-Simpson: equivalently x_k+1 = x_k + h/6 (f_k + 4 f_c + f_k+1).
+* The integral objective uses the same Simpson rule: sum h/6 (L_k + 4 L_c + L_k+1).
+
+Exact first and second derivatives come from CasADi's automatic differentiation.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+SOLVERS = ("ipopt", "sqpmethod", "fatrop")
+
+DEFAULT_IPOPT = {
+    "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+    "ipopt.tol": 1e-8, "ipopt.max_iter": 1000,
+    "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive",
+}
+
+
+# a warm start from a solution on the same grid also reuses its multipliers and starts the
+# barrier parameter small (IPOPT's warm-start options)
+WARM_IPOPT = {
+    "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_slack_bound_push": 1e-8,
+    "ipopt.warm_start_mult_bound_push": 1e-8,
+}
+
+
+class SolveError(RuntimeError):
+    """The NLP solver did not converge. ``status`` is the solver's return status and
+    ``solution`` the last iterate (a :class:`Solution` with ``success == False``)."""
+
+    def __init__(self, message: str, status: str, solution: Solution):
+        super().__init__(message)
+        self.status = status
+        self.solution = solution
+
+
+def _vector(value, n: int, name: str, fill: float) -> np.ndarray:
+    if value is None:
+        return np.full(n, fill, dtype=float)
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.shape != (n,):
+        raise ValueError(f"{name} has {arr.size} entries, expected {n}")
+    return arr
+
+
+@dataclass
+class OptimalControlProblem:
+    """An optimal control problem in the paper's general form.
+
+    ``dynamics(x, u, t, p)`` returns x' (CasADi in, CasADi out). ``x_initial`` / ``x_final``
+    hold fixed boundary values, NaN where free. ``tf`` is a number (fixed final time) or None
+    (free, within ``tf_bounds``, first guess ``tf_guess``). ``lagrange(x, u, t, p)`` and
+    ``mayer(x_final, tf, p)`` are the objective's parts; ``boundary(x0, xf, tf, p) == 0`` and
+    ``path(x, u, t, p)`` within ``[path_lower, path_upper]`` are general constraints.
+    ``parameters`` names NLP parameters (e.g. the effort weight c) whose values are given at
+    solve time, so one transcription serves many values. ``x_scale`` scales the defects."""
+
+    nx: int
+    nu: int
+    dynamics: Callable
+    x_lower: np.ndarray | None = None
+    x_upper: np.ndarray | None = None
+    u_lower: np.ndarray | None = None
+    u_upper: np.ndarray | None = None
+    x_initial: np.ndarray | None = None
+    x_final: np.ndarray | None = None
+    tf: float | None = None
+    tf_bounds: tuple[float, float] = (1e-3, 10.0)
+    tf_guess: float = 1.0
+    lagrange: Callable | None = None
+    mayer: Callable | None = None
+    boundary: Callable | None = None
+    path: Callable | None = None
+    path_lower: np.ndarray | None = None
+    path_upper: np.ndarray | None = None
+    parameters: tuple[str, ...] = ()
+    x_scale: np.ndarray | None = None
+    state_names: tuple[str, ...] | None = None
+    control_names: tuple[str, ...] | None = None
+
+    def __post_init__(self):
+        nx, nu = self.nx, self.nu
+        self.x_lower = _vector(self.x_lower, nx, "x_lower", -np.inf)
+        self.x_upper = _vector(self.x_upper, nx, "x_upper", np.inf)
+        self.u_lower = _vector(self.u_lower, nu, "u_lower", -np.inf)
+        self.u_upper = _vector(self.u_upper, nu, "u_upper", np.inf)
+        self.x_initial = _vector(self.x_initial, nx, "x_initial", np.nan)
+        self.x_final = _vector(self.x_final, nx, "x_final", np.nan)
+        self.x_scale = _vector(self.x_scale, nx, "x_scale", 1.0)
+        self.state_names = tuple(self.state_names or (f"x{i}" for i in range(nx)))
+        self.control_names = tuple(self.control_names or (f"u{i}" for i in range(nu)))
+        names = self.state_names
+        for lo, hi, kind, labels in ((self.x_lower, self.x_upper, "state", names),
+                                     (self.u_lower, self.u_upper, "control",
+                                      self.control_names)):
+            for i in np.flatnonzero(lo > hi):
+                raise ValueError(f"inconsistent bounds on {kind} '{labels[i]}': lower "
+                                 f"{lo[i]} > upper {hi[i]}")
+        for values, where in ((self.x_initial, "initial"), (self.x_final, "final")):
+            for i in np.flatnonzero(~np.isnan(values)):
+                if not self.x_lower[i] <= values[i] <= self.x_upper[i]:
+                    raise ValueError(f"{where} value {values[i]} of state '{names[i]}' lies "
+                                     f"outside its bounds [{self.x_lower[i]}, "
+                                     f"{self.x_upper[i]}]")
+        if np.any(self.x_scale <= 0):
+            raise ValueError("x_scale must be positive")
+        if self.tf is None:
+            lo, hi = self.tf_bounds
+            if not 0 < lo <= hi:
+                raise ValueError(f"inconsistent final-time bounds {self.tf_bounds}")
+            if not lo <= self.tf_guess <= hi:
+                raise ValueError(f"tf_guess {self.tf_guess} outside tf_bounds {self.tf_bounds}")
+        elif not self.tf > 0:
+            raise ValueError(f"fixed final time tf = {self.tf} must be positive")
+        if self.lagrange is None and self.mayer is None:
+            raise ValueError("the problem has no objective (give lagrange and/or mayer)")
+
+
+@dataclass
+class Solution:
+    """A transcribed optimal control problem's solution on its grid.
+
+    ``t`` (N,), ``x`` (nx, N), ``u`` (nu, N), ``tf``; ``xdot`` (nx, N) the slopes f(x_k, u_k)
+    that define the Hermite interpolant; ``stats`` the NLP's size, iterations, status and
+    times; ``multipliers`` for warm starts on the same grid."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    tf: float
+    xdot: np.ndarray
+    success: bool
+    stats: dict
+    state_names: tuple[str, ...] = ()
+    control_names: tuple[str, ...] = ()
+    parameters: dict = field(default_factory=dict)
+    collocation_error: np.ndarray | None = None
+    multipliers: dict | None = None
+
+    @property
+    def N(self) -> int:
+        return self.t.size
+
+    def _locate(self, t):
+        t = np.clip(np.asarray(t, dtype=float), self.t[0], self.t[-1])
+        k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.N - 2)
+        h = self.t[k + 1] - self.t[k]
+        return t, k, h, (t - self.t[k]) / h
+
+    def state(self, t) -> np.ndarray:
+        """States at times ``t`` from the piecewise cubic Hermite interpolant (nx, len(t))."""
+        t, k, h, s = self._locate(t)
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        return (h00 * self.x[:, k] + h10 * h * self.xdot[:, k]
+                + h01 * self.x[:, k + 1] + h11 * h * self.xdot[:, k + 1])
+
+    def state_derivative(self, t) -> np.ndarray:
+        """Time derivative of the Hermite interpolant at ``t`` (nx, len(t))."""
+        t, k, h, s = self._locate(t)
+        d00, d10 = (6 * s**2 - 6 * s) / h, 3 * s**2 - 4 * s + 1
+        d01, d11 = (-6 * s**2 + 6 * s) / h, 3 * s**2 - 2 * s
+        return (d00 * self.x[:, k] + d10 * self.xdot[:, k]
+                + d01 * self.x[:, k + 1] + d11 * self.xdot[:, k + 1])
+
+    def control(self, t) -> np.ndarray:
+        """Controls at times ``t`` from the piecewise linear interpolant (nu, len(t))."""
+        t = np.asarray(t, dtype=float)
+        return np.array([np.interp(t, self.t, ui) for ui in self.u])
+
+    def save(self, path) -> None:
+        """Save to an ``.npz`` file (arrays plus JSON metadata)."""
+        meta = {"tf": self.tf, "success": self.success, "stats": self.stats,
+                "state_names": list(self.state_names),
+                "control_names": list(self.control_names), "parameters": self.parameters}
+        arrays = {"t": self.t, "x": self.x, "u": self.u, "xdot": self.xdot}
+        if self.collocation_error is not None:
+            arrays["collocation_error"] = self.collocation_error
+        np.savez(path, meta=json.dumps(meta, default=float), **arrays)
+
+    @classmethod
+    def load(cls, path) -> Solution:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"solution file {path} does not exist")
+        with np.load(path, allow_pickle=False) as data:
+            try:
+                meta = json.loads(str(data["meta"]))
+                return cls(t=data["t"], x=data["x"], u=data["u"], tf=float(meta["tf"]),
+                           xdot=data["xdot"], success=bool(meta["success"]),
+                           stats=meta["stats"], state_names=tuple(meta["state_names"]),
+                           control_names=tuple(meta["control_names"]),
+                           parameters=meta.get("parameters", {}),
+                           collocation_error=data["collocation_error"]
+                           if "collocation_error" in data else None)
+            except KeyError as err:
+                raise ValueError(f"{path} is not a kicklib solution file "
+                                 f"(missing {err})") from err
+
+
+class Collocation:
+    """DIRCOL-style transcription of an :class:`OptimalControlProblem` on ``N`` grid points.
+
+    Build once, solve many times (with other parameter values or initial guesses)."""
+
+    def __init__(self, problem: OptimalControlProblem, N: int, solver: str = "ipopt",
+                 options: dict | None = None, graph: str = "SX"):
+        if not isinstance(N, (int, np.integer)) or N < 3:
+            raise ValueError(f"grid size N = {N} must be an integer >= 3")
+        if solver not in SOLVERS:
+            raise ValueError(f"unknown solver {solver!r}; choose one of {SOLVERS}")
+        if graph not in ("SX", "MX"):
+            raise ValueError(f"graph = {graph!r} must be 'SX' or 'MX'")
+        self.problem, self.N, self.solver_name, self.graph = problem, int(N), solver, graph
+        self.options = dict(options or {})
+        t0 = time.perf_counter()
+        self._build()
+        self.build_time = time.perf_counter() - t0
+
+    # --- construction ------------------------------------------------------------------
+
+    def _build(self) -> None:
+        P, N, nx, nu = self.problem, self.N, self.problem.nx, self.problem.nu
+        xs, us, ts = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("t")
+        ps = ca.SX.sym("p", len(P.parameters))
+        f = ca.Function("f", [xs, us, ts, ps], [P.dynamics(xs, us, ts, ps)])
+        L = ca.Function("L", [xs, us, ts, ps],
+                        [P.lagrange(xs, us, ts, ps) if P.lagrange else ca.SX(0)])
+        self._f = f
+
+        S = ca.SX if self.graph == "SX" else ca.MX
+        # decision vector, stage-wise: x_0, u_0, x_1, u_1, ..., tf (banded KKT matrix)
+        w = S.sym("w", (nx + nu) * N + (P.tf is None))
+        Z = ca.reshape(w[:(nx + nu) * N], nx + nu, N)
+        X, U = Z[:nx, :], Z[nx:, :]
+        tf = w[-1] if P.tf is None else S(P.tf)
+        p = S.sym("p", len(P.parameters))
+        h = tf / (N - 1)
+        tgrid = tf * ca.DM(np.linspace(0, 1, N)).T
+        F = f.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
+        Xc = 0.5 * (X[:, :-1] + X[:, 1:]) + h / 8 * (F[:, :-1] - F[:, 1:])
+        Uc = 0.5 * (U[:, :-1] + U[:, 1:])
+        tc = 0.5 * (tgrid[:, :-1] + tgrid[:, 1:])
+        Fc = f.map(N - 1)(Xc, Uc, tc, ca.repmat(p, 1, N - 1))
+        scale = ca.DM(1.0 / P.x_scale)
+        defects = ca.diag(scale) @ (1.5 / h * (X[:, 1:] - X[:, :-1])
+                                    - 0.25 * (F[:, :-1] + F[:, 1:]) - Fc)
+        objective = S(0)
+        if P.lagrange:
+            Lk = L.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
+            Lc = L.map(N - 1)(Xc, Uc, tc, ca.repmat(p, 1, N - 1))
+            objective += h / 6 * ca.sum2(Lk[:, :-1] + 4 * Lc + Lk[:, 1:])
+        if P.mayer:
+            objective += P.mayer(X[:, -1], tf, p)
+
+        g, g_lo, g_hi = [ca.vec(defects)], [np.zeros(nx * (N - 1))], [np.zeros(nx * (N - 1))]
+        if P.path is not None:
+            gp = ca.Function("g", [xs, us, ts, ps], [P.path(xs, us, ts, ps)])
+            G = gp.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
+            ng = G.shape[0]
+            g.append(ca.vec(G))
+            g_lo.append(np.tile(_vector(P.path_lower, ng, "path_lower", -np.inf), N))
+            g_hi.append(np.tile(_vector(P.path_upper, ng, "path_upper", 0.0), N))
+        if P.boundary is not None:
+            r = ca.vec(P.boundary(X[:, 0], X[:, -1], tf, p))
+            g.append(r)
+            g_lo.append(np.zeros(r.numel()))
+            g_hi.append(np.zeros(r.numel()))
+
+        lbw = np.tile(np.concatenate([P.x_lower, P.u_lower]), (N, 1)).T
+        ubw = np.tile(np.concatenate([P.x_upper, P.u_upper]), (N, 1)).T
+        fixed0, fixed1 = ~np.isnan(P.x_initial), ~np.isnan(P.x_final)
+        lbw[:nx, 0][fixed0] = ubw[:nx, 0][fixed0] = P.x_initial[fixed0]
+        lbw[:nx, -1][fixed1] = ubw[:nx, -1][fixed1] = P.x_final[fixed1]
+        lbw, ubw = lbw.T.ravel(), ubw.T.ravel()
+        if P.tf is None:
+            lbw = np.append(lbw, P.tf_bounds[0])
+            ubw = np.append(ubw, P.tf_bounds[1])
+        self._lbw, self._ubw = lbw, ubw
+        self._lbg, self._ubg = np.concatenate(g_lo), np.concatenate(g_hi)
+        g = ca.vertcat(*g)
+        self.n_fixed = int(np.sum(lbw == ubw))
+        self.n_defects = nx * (N - 1)
+        self.nlp = {"x": w, "p": p, "f": objective, "g": g}
+        self._unpack = ca.Function("unpack", [w, p], [X, U, tf, F])
+        self._solver = self._make_solver()
+
+    def _make_solver(self, warm: bool = False):
+        name = self.solver_name
+        if name == "ipopt":
+            opts = {**DEFAULT_IPOPT, **(WARM_IPOPT if warm else {}), **self.options}
+        elif name == "sqpmethod":
+            opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
+                    "print_iteration": False, "qpsol_options": {"print_iter": False,
+                                                                "print_header": False,
+                                                                "error_on_fail": False},
+                    "max_iter": 200, "error_on_fail": False, **self.options}
+        else:
+            opts = {"print_time": False, "fatrop.print_level": 0, "structure_detection": "auto",
+                    "error_on_fail": False, **self.options}
+        try:
+            return ca.nlpsol("dircol", name, self.nlp, opts)
+        except RuntimeError as err:
+            raise ValueError(f"solver {name!r} rejected its options "
+                             f"{sorted(self.options)}: {str(err).splitlines()[-1]}") from err
+
+    # --- size (as the paper counts it) --------------------------------------------------
+
+    @property
+    def n_variables(self) -> int:
+        """Free NLP variables: all grid values and tf, less the fixed boundary values."""
+        return int(self.nlp["x"].numel() - self.n_fixed)
+
+    @property
+    def n_constraints(self) -> int:
+        """Nonlinear constraints: collocation defects, path and boundary constraints."""
+        return int(self.nlp["g"].numel())
+
+    # --- initial guess -------------------------------------------------------------------
+
+    def default_guess(self) -> np.ndarray:
+        """The paper's starting solution: linear interpolation between initial and final value
+        where both are known, 0 otherwise (clipped into the bounds); tf = tf_guess."""
+        P, N = self.problem, self.N
+        s = np.linspace(0, 1, N)
+        X = np.zeros((P.nx, N))
+        both = ~np.isnan(P.x_initial) & ~np.isnan(P.x_final)
+        X[both] = P.x_initial[both, None] + s * (P.x_final[both] - P.x_initial[both])[:, None]
+        U = np.zeros((P.nu, N))
+        X = np.clip(X, P.x_lower[:, None], P.x_upper[:, None])
+        U = np.clip(U, P.u_lower[:, None], P.u_upper[:, None])
+        return self._pack(X, U, P.tf_guess)
+
+    def _pack(self, X, U, tf) -> np.ndarray:
+        w = np.vstack([X, U]).T.ravel()
+        return np.append(w, tf) if self.problem.tf is None else w
+
+    def guess_from(self, solution: Solution) -> np.ndarray:
+        """An initial guess interpolated from a solution, also one on another grid."""
+        s = np.linspace(0, 1, self.N)
+        t = s * solution.tf
+        return self._pack(solution.state(t), solution.control(t), solution.tf)
+
+    # --- solve ---------------------------------------------------------------------------
+
+    def solve(self, guess: Solution | np.ndarray | None = None, parameters: dict | None = None,
+              raise_on_failure: bool = True) -> Solution:
+        """Solve the NLP from ``guess`` (default: :meth:`default_guess`; a :class:`Solution`
+        warm-starts, with its multipliers when it is on this grid). Raises
+        :class:`SolveError` when the solver fails, unless ``raise_on_failure=False``."""
+        P = self.problem
+        values = dict(parameters or {})
+        unknown = set(values) - set(P.parameters)
+        if unknown:
+            raise ValueError(f"unknown parameters {sorted(unknown)}; the problem has "
+                             f"{list(P.parameters)}")
+        missing = [k for k in P.parameters if k not in values]
+        if missing:
+            raise ValueError(f"missing values for parameters {missing}")
+        pvec = np.array([float(values[k]) for k in P.parameters])
+        args = {"lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg,
+                "p": pvec}
+        if guess is None:
+            args["x0"] = self.default_guess()
+        elif isinstance(guess, Solution):
+            args["x0"] = self.guess_from(guess)
+            if guess.N == self.N and guess.multipliers is not None:
+                args["lam_x0"] = guess.multipliers["lam_x"]
+                args["lam_g0"] = guess.multipliers["lam_g"]
+        else:
+            x0 = np.asarray(guess, dtype=float).ravel()
+            if x0.shape != self._lbw.shape:
+                raise ValueError(f"guess has {x0.size} entries, the NLP has {self._lbw.size}")
+            args["x0"] = x0
+        args["x0"] = np.clip(args["x0"], self._lbw, self._ubw)
+        solver = self._solver
+        if "lam_x0" in args and self.solver_name == "ipopt":
+            if not hasattr(self, "_warm_solver"):
+                self._warm_solver = self._make_solver(warm=True)
+            solver = self._warm_solver
+        t0 = time.perf_counter()
+        result = solver(**args)
+        solve_time = time.perf_counter() - t0
+        st = solver.stats()
+        X, U, tf, F = (np.array(v) for v in self._unpack(result["x"], pvec))
+        tf = float(np.asarray(tf).item())
+        success = bool(st.get("success", False))
+        timings = {k: float(v) for k, v in st.items() if k.startswith("t_wall_")}
+        stats = {"n_variables": self.n_variables, "n_constraints": self.n_constraints,
+                 "iterations": int(st.get("iter_count", -1)),
+                 "status": str(st.get("return_status", "unknown")),
+                 "solver": self.solver_name, "N": self.N,
+                 "build_time": self.build_time, "solve_time": solve_time,
+                 "objective": float(result["f"]), "timings": timings}
+        sol = Solution(t=np.linspace(0, tf, self.N), x=X, u=U, tf=tf, xdot=F, success=success,
+                       stats=stats, state_names=P.state_names, control_names=P.control_names,
+                       parameters=values,
+                       multipliers={"lam_x": np.array(result["lam_x"]).ravel(),
+                                    "lam_g": np.array(result["lam_g"]).ravel()})
+        sol.collocation_error = self.collocation_error(sol, pvec)
+        if not success and raise_on_failure:
+            raise SolveError(f"{self.solver_name} failed on N = {self.N}: {stats['status']} "
+                             f"after {stats['iterations']} iterations", stats["status"], sol)
+        return sol
+
+    def collocation_error(self, sol: Solution, pvec=None, points=(0.25, 0.75)) -> np.ndarray:
+        """Per-interval error of the Hermite interpolant: the largest scaled residual
+        ``|x_hermite' - f(x_hermite, u)| / x_scale`` at interior points other than the
+        collocation point (N - 1,)."""
+        pvec = np.zeros(len(self.problem.parameters)) if pvec is None else pvec
+        errs = np.zeros(self.N - 1)
+        for s in points:
+            t = sol.t[:-1] + s * np.diff(sol.t)
+            xs, dxs, us = sol.state(t), sol.state_derivative(t), sol.control(t)
+            fx = np.array(self._f.map(t.size)(xs, us, t[None, :],
+                                              np.tile(pvec[:, None], (1, t.size))))
+            res = np.abs(dxs - fx) / self.problem.x_scale[:, None]
+            errs = np.maximum(errs, res.max(axis=0))
+        return errs
+
+
+def solve_refined(problem: OptimalControlProblem, grids=(10, 30, 60), solver="ipopt",
+                  options=None, parameters=None) -> Solution:
+    """Grid refinement: solve on a coarse grid, interpolate, re-solve on the finer grids."""
+    sol = None
+    for N in grids:
+        sol = Collocation(problem, N, solver, options).solve(sol, parameters)
+    return sol
