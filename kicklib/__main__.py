@@ -31,7 +31,6 @@ def _kick(args) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
 
         from . import plots
 

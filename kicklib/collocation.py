@@ -74,7 +74,8 @@ def _vector(value, n: int, name: str, fill: float) -> np.ndarray:
 class OptimalControlProblem:
     """An optimal control problem in the paper's general form.
 
-    ``dynamics(x, u, t, p)`` returns x' (CasADi in, CasADi out). ``x_initial`` / ``x_final``
+    ``dynamics(x, u, t, p)`` returns x' (CasADi in, CasADi out); ``p`` holds the named
+    ``parameters``. ``x_initial`` / ``x_final``
     hold fixed boundary values, NaN where free. ``tf`` is a number (fixed final time) or None
     (free, within ``tf_bounds``, first guess ``tf_guess``). ``lagrange(x, u, t, p)`` and
     ``mayer(x_final, tf, p)`` are the objective's parts; ``boundary(x0, xf, tf, p) == 0`` and
@@ -101,6 +102,8 @@ class OptimalControlProblem:
     path_lower: np.ndarray | None = None
     path_upper: np.ndarray | None = None
     parameters: tuple[str, ...] = ()
+    reference: Callable | None = None
+    n_reference: int = 0
     x_scale: np.ndarray | None = None
     state_names: tuple[str, ...] | None = None
     control_names: tuple[str, ...] | None = None
@@ -139,6 +142,9 @@ class OptimalControlProblem:
                 raise ValueError(f"tf_guess {self.tf_guess} outside tf_bounds {self.tf_bounds}")
         elif not self.tf > 0:
             raise ValueError(f"fixed final time tf = {self.tf} must be positive")
+        if self.n_reference and (self.reference is None or self.tf is None):
+            raise ValueError("a reference (n_reference > 0) needs a reference function and a "
+                             "fixed final time tf")
         if self.lagrange is None and self.mayer is None:
             raise ValueError("the problem has no objective (give lagrange and/or mayer)")
 
@@ -225,20 +231,65 @@ class Solution:
                                  f"(missing {err})") from err
 
 
+BACKENDS = ("auto", "compiled", "vm", "sx")
+
+
+def _csc_to_dm(mat) -> ca.DM:
+    mat = mat.tocsc()
+    mat.sort_indices()
+    sp = ca.Sparsity(mat.shape[0], mat.shape[1], mat.indptr.tolist(), mat.indices.tolist())
+    return ca.DM(sp, mat.data.astype(float))
+
+
+class _Assembly:
+    """Scatter-add of many small sparse blocks (and one extra sparse matrix) into one global
+    sparse matrix: ``nonzeros(global) = A @ [nonzeros(block_0); ...; nonzeros(extra)]``."""
+
+    def __init__(self, shape, rows, cols):
+        from scipy.sparse import coo_matrix
+
+        nrow, ncol = shape
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        keys = cols * nrow + rows                     # column-major key = CCS nonzero order
+        unique = np.unique(keys)
+        self.sparsity = ca.Sparsity.triplet(nrow, ncol, (unique % nrow).tolist(),
+                                            (unique // nrow).tolist())
+        target = np.searchsorted(unique, keys)
+        self.A = _csc_to_dm(coo_matrix((np.ones(keys.size), (target, np.arange(keys.size))),
+                                       shape=(unique.size, keys.size)))
+
+    def __call__(self, sources: list[ca.MX]) -> ca.MX:
+        nz = ca.vertcat(*[src.nz[:] for src in sources if src.nnz() > 0])
+        return ca.MX(self.sparsity, ca.mtimes(self.A, nz))
+
+
 class Collocation:
     """DIRCOL-style transcription of an :class:`OptimalControlProblem` on ``N`` grid points.
 
-    Build once, solve many times (with other parameter values or initial guesses)."""
+    Build once, solve many times (with other parameter values, references or initial guesses).
+
+    ``backend`` chooses how derivatives are evaluated; all give the same NLP:
+
+    * ``"compiled"``: the defects, their Jacobian and the Lagrangian's Hessian of *one*
+      interval are CasADi SX functions, compiled to C once per model (:mod:`kicklib.codegen`,
+      cached on disk, independent of N) and assembled into the sparse global matrices;
+    * ``"vm"``: the same per-interval functions, evaluated by CasADi's virtual machine;
+    * ``"sx"``: the whole NLP as one SX expression graph, differentiated by CasADi;
+    * ``"auto"`` (default): ``"compiled"`` when a C compiler is found, else ``"sx"``.
+    """
 
     def __init__(self, problem: OptimalControlProblem, N: int, solver: str = "ipopt",
-                 options: dict | None = None, graph: str = "SX"):
+                 options: dict | None = None, backend: str = "auto"):
         if not isinstance(N, (int, np.integer)) or N < 3:
             raise ValueError(f"grid size N = {N} must be an integer >= 3")
         if solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}; choose one of {SOLVERS}")
-        if graph not in ("SX", "MX"):
-            raise ValueError(f"graph = {graph!r} must be 'SX' or 'MX'")
-        self.problem, self.N, self.solver_name, self.graph = problem, int(N), solver, graph
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
+        if backend == "auto":
+            from .codegen import compiler
+            backend = "compiled" if compiler() else "sx"
+        self.problem, self.N, self.solver_name, self.backend = problem, int(N), solver, backend
         self.options = dict(options or {})
         t0 = time.perf_counter()
         self._build()
@@ -246,54 +297,52 @@ class Collocation:
 
     # --- construction ------------------------------------------------------------------
 
+    def _symbols(self, S):
+        """Decision vector w (stage-wise x_0, u_0, x_1, ..., tf) and parameter vector
+        pp = (p, references at the nodes, references at the midpoints), sliced."""
+        P, N, nx, nu = self.problem, self.N, self.problem.nx, self.problem.nu
+        nz, nr, npar = nx + nu, P.n_reference, len(P.parameters)
+        w = S.sym("w", nz * N + (P.tf is None))
+        pp = S.sym("p", npar + nr * (2 * N - 1))
+        Z = ca.reshape(w[:nz * N], nz, N)
+        tf = w[-1] if P.tf is None else S(P.tf)
+        p = pp[:npar]
+        R = ca.reshape(pp[npar:npar + nr * N], nr, N)
+        Rc = ca.reshape(pp[npar + nr * N:], nr, N - 1)
+        return w, pp, Z, tf, p, R, Rc
+
+    def _interval(self):
+        """Defect (nx,) and Simpson objective piece of one interval, as SX expressions of
+        (z_k, z_k+1, tf, p, tau_k, dtau, r_k, r_c, r_k+1); t_k = tf tau_k, h = tf dtau."""
+        P, nx, nu = self.problem, self.problem.nx, self.problem.nu
+        nz, nr = nx + nu, P.n_reference
+        zk, zk1 = ca.SX.sym("zk", nz), ca.SX.sym("zk1", nz)
+        tf, p = ca.SX.sym("tf"), ca.SX.sym("p", len(P.parameters))
+        tau, dtau = ca.SX.sym("tau"), ca.SX.sym("dtau")
+        rk, rc, rk1 = ca.SX.sym("rk", nr), ca.SX.sym("rc", nr), ca.SX.sym("rk1", nr)
+        h = tf * dtau
+        t0, tc, t1 = tf * tau, tf * (tau + 0.5 * dtau), tf * (tau + dtau)
+        xk, uk, xk1, uk1 = zk[:nx], zk[nx:], zk1[:nx], zk1[nx:]
+        fk, fk1 = P.dynamics(xk, uk, t0, p), P.dynamics(xk1, uk1, t1, p)
+        xc = 0.5 * (xk + xk1) + h / 8 * (fk - fk1)
+        uc = 0.5 * (uk + uk1)
+        fc = P.dynamics(xc, uc, tc, p)
+        defect = ca.diag(ca.DM(1.0 / P.x_scale)) @ (1.5 / h * (xk1 - xk) - 0.25 * (fk + fk1) - fc)
+        if P.lagrange is not None:
+            J = h / 6 * (P.lagrange(xk, uk, t0, p, rk) + 4 * P.lagrange(xc, uc, tc, p, rc)
+                         + P.lagrange(xk1, uk1, t1, p, rk1))
+        else:
+            J = ca.SX(0)
+        inputs = [zk, zk1, tf, p, tau, dtau, rk, rc, rk1]
+        v = ca.vertcat(zk, zk1, tf) if P.tf is None else ca.vertcat(zk, zk1)
+        return inputs, v, defect, J
+
     def _build(self) -> None:
         P, N, nx, nu = self.problem, self.N, self.problem.nx, self.problem.nu
         xs, us, ts = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("t")
         ps = ca.SX.sym("p", len(P.parameters))
-        f = ca.Function("f", [xs, us, ts, ps], [P.dynamics(xs, us, ts, ps)])
-        L = ca.Function("L", [xs, us, ts, ps],
-                        [P.lagrange(xs, us, ts, ps) if P.lagrange else ca.SX(0)])
-        self._f = f
-
-        S = ca.SX if self.graph == "SX" else ca.MX
-        # decision vector, stage-wise: x_0, u_0, x_1, u_1, ..., tf (banded KKT matrix)
-        w = S.sym("w", (nx + nu) * N + (P.tf is None))
-        Z = ca.reshape(w[:(nx + nu) * N], nx + nu, N)
-        X, U = Z[:nx, :], Z[nx:, :]
-        tf = w[-1] if P.tf is None else S(P.tf)
-        p = S.sym("p", len(P.parameters))
-        h = tf / (N - 1)
-        tgrid = tf * ca.DM(np.linspace(0, 1, N)).T
-        F = f.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
-        Xc = 0.5 * (X[:, :-1] + X[:, 1:]) + h / 8 * (F[:, :-1] - F[:, 1:])
-        Uc = 0.5 * (U[:, :-1] + U[:, 1:])
-        tc = 0.5 * (tgrid[:, :-1] + tgrid[:, 1:])
-        Fc = f.map(N - 1)(Xc, Uc, tc, ca.repmat(p, 1, N - 1))
-        scale = ca.DM(1.0 / P.x_scale)
-        defects = ca.diag(scale) @ (1.5 / h * (X[:, 1:] - X[:, :-1])
-                                    - 0.25 * (F[:, :-1] + F[:, 1:]) - Fc)
-        objective = S(0)
-        if P.lagrange:
-            Lk = L.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
-            Lc = L.map(N - 1)(Xc, Uc, tc, ca.repmat(p, 1, N - 1))
-            objective += h / 6 * ca.sum2(Lk[:, :-1] + 4 * Lc + Lk[:, 1:])
-        if P.mayer:
-            objective += P.mayer(X[:, -1], tf, p)
-
-        g, g_lo, g_hi = [ca.vec(defects)], [np.zeros(nx * (N - 1))], [np.zeros(nx * (N - 1))]
-        if P.path is not None:
-            gp = ca.Function("g", [xs, us, ts, ps], [P.path(xs, us, ts, ps)])
-            G = gp.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
-            ng = G.shape[0]
-            g.append(ca.vec(G))
-            g_lo.append(np.tile(_vector(P.path_lower, ng, "path_lower", -np.inf), N))
-            g_hi.append(np.tile(_vector(P.path_upper, ng, "path_upper", 0.0), N))
-        if P.boundary is not None:
-            r = ca.vec(P.boundary(X[:, 0], X[:, -1], tf, p))
-            g.append(r)
-            g_lo.append(np.zeros(r.numel()))
-            g_hi.append(np.zeros(r.numel()))
-
+        self._f = ca.Function("f", [xs, us, ts, ps], [P.dynamics(xs, us, ts, ps)])
+        # simple bounds (fixed boundary values as equal bounds)
         lbw = np.tile(np.concatenate([P.x_lower, P.u_lower]), (N, 1)).T
         ubw = np.tile(np.concatenate([P.x_upper, P.u_upper]), (N, 1)).T
         fixed0, fixed1 = ~np.isnan(P.x_initial), ~np.isnan(P.x_final)
@@ -304,24 +353,162 @@ class Collocation:
             lbw = np.append(lbw, P.tf_bounds[0])
             ubw = np.append(ubw, P.tf_bounds[1])
         self._lbw, self._ubw = lbw, ubw
-        self._lbg, self._ubg = np.concatenate(g_lo), np.concatenate(g_hi)
-        g = ca.vertcat(*g)
         self.n_fixed = int(np.sum(lbw == ubw))
         self.n_defects = nx * (N - 1)
-        self.nlp = {"x": w, "p": p, "f": objective, "g": g}
-        self._unpack = ca.Function("unpack", [w, p], [X, U, tf, F])
+        if self.backend == "sx":
+            self._build_sx()
+        else:
+            self._build_blocks()
+
+    def _rest(self, w, pp, Z, tf, p):
+        """The parts outside the intervals: Mayer term, path and boundary constraints."""
+        P, N, nx = self.problem, self.N, self.problem.nx
+        X, U = Z[:nx, :], Z[nx:, :]
+        f_rest = P.mayer(X[:, -1], tf, p) if P.mayer is not None else 0 * tf
+        g, lo, hi = [], [], []
+        if P.path is not None:
+            xs, us, ts = ca.SX.sym("x", nx), ca.SX.sym("u", P.nu), ca.SX.sym("t")
+            ps = ca.SX.sym("p", len(P.parameters))
+            gp = ca.Function("g", [xs, us, ts, ps], [P.path(xs, us, ts, ps)])
+            tgrid = tf * ca.DM(np.linspace(0, 1, N)).T
+            G = gp.map(N)(X, U, tgrid, ca.repmat(p, 1, N))
+            ng = G.shape[0]
+            g.append(ca.vec(G))
+            lo.append(np.tile(_vector(P.path_lower, ng, "path_lower", -np.inf), N))
+            hi.append(np.tile(_vector(P.path_upper, ng, "path_upper", 0.0), N))
+        if P.boundary is not None:
+            r = ca.vec(P.boundary(X[:, 0], X[:, -1], tf, p))
+            g.append(r)
+            lo.append(np.zeros(r.numel()))
+            hi.append(np.zeros(r.numel()))
+        g = ca.vertcat(*g) if g else type(w)(0, 1)
+        return f_rest, g, lo, hi
+
+    def _build_sx(self) -> None:
+        """Whole NLP as one SX graph; CasADi differentiates it (exact Hessian)."""
+        N = self.N
+        w, pp, Z, tf, p, R, Rc = self._symbols(ca.SX)
+        inputs, v, defect, J = self._interval()
+        seg = ca.Function("seg", inputs, [defect, J])
+        taus = ca.DM(np.arange(N - 1) / (N - 1)).T
+        D, Jk = seg.map(N - 1)(Z[:, :-1], Z[:, 1:], ca.repmat(tf, 1, N - 1),
+                               ca.repmat(p, 1, N - 1), taus, ca.DM.ones(1, N - 1) / (N - 1),
+                               R[:, :-1], Rc, R[:, 1:])
+        f_rest, g_rest, lo, hi = self._rest(w, pp, Z, tf, p)
+        self._lbg = np.concatenate([np.zeros(self.n_defects), *lo])
+        self._ubg = np.concatenate([np.zeros(self.n_defects), *hi])
+        self.nlp = {"x": w, "p": pp, "f": ca.sum2(Jk) + f_rest,
+                    "g": ca.vertcat(ca.vec(D), g_rest)}
+        self._sparsity = None
         self._solver = self._make_solver()
+
+    def _build_blocks(self) -> None:
+        """Per-interval derivative functions (compiled or VM), assembled into the global
+        gradient, constraint Jacobian and Lagrangian Hessian."""
+        P, N, nx, nu = self.problem, self.N, self.problem.nx, self.problem.nu
+        nz, n_int = nx + nu, N - 1
+        inputs, v, defect, J = self._interval()
+        lam, sigma = ca.SX.sym("lam", nx), ca.SX.sym("sigma")
+        seg_val = ca.Function("dircol_seg_val", inputs, [defect, J])
+        seg_jac = ca.Function("dircol_seg_jac", inputs,
+                              [defect, J, ca.jacobian(defect, v), ca.gradient(J, v)])
+        seg_hess = ca.Function("dircol_seg_hess", inputs + [lam, sigma],
+                               [ca.triu(ca.hessian(sigma * J + ca.dot(lam, defect), v)[0])])
+        functions = [seg_val, seg_jac, seg_hess]
+        if self.backend == "compiled":
+            from .codegen import compiled
+            functions = compiled(functions, "dircol_interval")
+        seg_val, seg_jac, seg_hess = (fn.map(n_int) for fn in functions)
+        jac_sp, grad_sp = functions[1].sparsity_out(2), functions[1].sparsity_out(3)
+        hess_sp = functions[2].sparsity_out(0)
+
+        w, pp, Z, tf, p, R, Rc = self._symbols(ca.MX)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
+        args = [Z[:, :-1], Z[:, 1:], ca.repmat(tf, 1, n_int), ca.repmat(p, 1, n_int),
+                ca.DM(np.arange(n_int) / n_int).T, ca.DM.ones(1, n_int) / n_int,
+                R[:, :-1], Rc, R[:, 1:]]
+        f_rest, g_rest, lo, hi = self._rest(w, pp, Z, tf, p)
+        n_g = self.n_defects + g_rest.numel()
+        lam_g = ca.MX.sym("lam_g", n_g)
+        self._lbg = np.concatenate([np.zeros(self.n_defects), *lo])
+        self._ubg = np.concatenate([np.zeros(self.n_defects), *hi])
+        nw = w.numel()
+
+        # global index of each interval's local variables v = (z_k, z_k+1[, tf])
+        def gidx(k):
+            idx = np.arange(k * nz, (k + 2) * nz)
+            return np.append(idx, nz * N) if P.tf is None else idx
+
+        index = np.array([gidx(k) for k in range(n_int)])           # (n_int, nv)
+        jr, jc = (np.array(a) for a in jac_sp.get_triplet())
+        hr, hc = (np.array(a) for a in hess_sp.get_triplet())
+        gr, _ = (np.array(a) for a in grad_sp.get_triplet())
+        # the rest (Mayer, path, boundary): plain CasADi derivatives over w
+        jac_rest = ca.jacobian(g_rest, w)
+        grad_rest = ca.gradient(f_rest, w)
+        lam_rest = lam_g[self.n_defects:]
+        hess_rest = ca.triu(ca.hessian(lam_f * f_rest + ca.dot(lam_rest, g_rest), w)[0])
+        jrr, jrc = (np.array(a) for a in jac_rest.sparsity().get_triplet())
+        grr, _ = (np.array(a) for a in grad_rest.sparsity().get_triplet())
+        hrr, hrc = (np.array(a) for a in hess_rest.sparsity().get_triplet())
+        k_of = np.arange(n_int)
+        jac_asm = _Assembly(
+            (n_g, nw), np.concatenate([(k_of[:, None] * nx + jr[None, :]).ravel(),
+                                       self.n_defects + jrr]),
+            np.concatenate([index[:, jc].ravel(), jrc]))
+        grad_asm = _Assembly((nw, 1), np.concatenate([index[:, gr].ravel(), grr]),
+                             np.zeros(n_int * gr.size + grr.size, dtype=np.int64))
+        hess_asm = _Assembly((nw, nw), np.concatenate([index[:, hr].ravel(), hrr]),
+                             np.concatenate([index[:, hc].ravel(), hrc]))
+        self._sparsity = {"jacobian": jac_asm.sparsity, "hessian": hess_asm.sparsity}
+
+        D, Jk = seg_val(*args)
+        f = ca.sum2(Jk) + f_rest
+        g = ca.vertcat(ca.vec(D), g_rest)
+        Dj, Jj, JD, GJ = seg_jac(*args)
+        grad_f = ca.Function("nlp_grad_f", [w, pp], [ca.sum2(Jj) + f_rest,
+                                                     grad_asm([GJ, grad_rest])],
+                             ["x", "p"], ["f", "grad_f_x"])
+        jac_g = ca.Function("nlp_jac_g", [w, pp], [ca.vertcat(ca.vec(Dj), g_rest),
+                                                   jac_asm([JD, jac_rest])],
+                            ["x", "p"], ["g", "jac_g_x"])
+        H = seg_hess(*args, ca.reshape(lam_g[:self.n_defects], nx, n_int),
+                     ca.repmat(lam_f, 1, n_int))
+        hess_l = ca.Function("nlp_hess_l", [w, pp, lam_f, lam_g], [hess_asm([H, hess_rest])],
+                             ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        self.nlp = {"x": w, "p": pp, "f": f, "g": g}
+        self._derivatives = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess_l}
+        self._solver = self._make_solver()
+
+    @property
+    def jacobian_sparsity(self) -> ca.Sparsity:
+        """Sparsity of the constraint Jacobian (rows: constraints, columns: variables)."""
+        if self._sparsity is None:
+            return ca.jacobian(self.nlp["g"], self.nlp["x"]).sparsity()
+        return self._sparsity["jacobian"]
+
+    @property
+    def hessian_sparsity(self) -> ca.Sparsity:
+        """Sparsity of the upper triangle of the Lagrangian's Hessian."""
+        if self._sparsity is None:
+            lam = ca.SX.sym("lam", self.nlp["g"].numel())
+            return ca.triu(ca.hessian(self.nlp["f"] + ca.dot(lam, self.nlp["g"]),
+                                      self.nlp["x"])[0]).sparsity()
+        return self._sparsity["hessian"]
 
     def _make_solver(self, warm: bool = False):
         name = self.solver_name
+        derivs = getattr(self, "_derivatives", {}) if self.backend != "sx" else {}
+        if derivs:   # the parameter sensitivities lam_p would need AD through the blocks
+            derivs = {**derivs, "calc_lam_p": False, "no_nlp_grad": True}
         if name == "ipopt":
-            opts = {**DEFAULT_IPOPT, **(WARM_IPOPT if warm else {}), **self.options}
+            opts = {**DEFAULT_IPOPT, **(WARM_IPOPT if warm else {}), **derivs, **self.options}
         elif name == "sqpmethod":
             opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
                     "print_iteration": False, "qpsol_options": {"print_iter": False,
                                                                 "print_header": False,
                                                                 "error_on_fail": False},
-                    "max_iter": 200, "error_on_fail": False, **self.options}
+                    "max_iter": 200, "error_on_fail": False, **derivs, **self.options}
         else:
             opts = {"print_time": False, "fatrop.print_level": 0, "structure_detection": "auto",
                     "error_on_fail": False, **self.options}
@@ -336,12 +523,12 @@ class Collocation:
     @property
     def n_variables(self) -> int:
         """Free NLP variables: all grid values and tf, less the fixed boundary values."""
-        return int(self.nlp["x"].numel() - self.n_fixed)
+        return int(self._lbw.size - self.n_fixed)
 
     @property
     def n_constraints(self) -> int:
         """Nonlinear constraints: collocation defects, path and boundary constraints."""
-        return int(self.nlp["g"].numel())
+        return int(self._lbg.size)
 
     # --- initial guess -------------------------------------------------------------------
 
@@ -362,11 +549,43 @@ class Collocation:
         w = np.vstack([X, U]).T.ravel()
         return np.append(w, tf) if self.problem.tf is None else w
 
+    def _unpack(self, w: np.ndarray):
+        P, N = self.problem, self.N
+        Z = w[:(P.nx + P.nu) * N].reshape(N, P.nx + P.nu).T
+        tf = float(w[-1]) if P.tf is None else float(P.tf)
+        return Z[:P.nx], Z[P.nx:], tf
+
     def guess_from(self, solution: Solution) -> np.ndarray:
         """An initial guess interpolated from a solution, also one on another grid."""
         s = np.linspace(0, 1, self.N)
         t = s * solution.tf
         return self._pack(solution.state(t), solution.control(t), solution.tf)
+
+    def grid(self, tf: float) -> tuple[np.ndarray, np.ndarray]:
+        """Grid points and interval midpoints for final time tf."""
+        t = np.linspace(0.0, tf, self.N)
+        return t, 0.5 * (t[:-1] + t[1:])
+
+    def parameter_vector(self, parameters: dict | None) -> np.ndarray:
+        """NLP parameter vector: named parameters, then the reference at nodes and midpoints."""
+        P = self.problem
+        values = dict(parameters or {})
+        unknown = set(values) - set(P.parameters)
+        if unknown:
+            raise ValueError(f"unknown parameters {sorted(unknown)}; the problem has "
+                             f"{list(P.parameters)}")
+        missing = [k for k in P.parameters if k not in values]
+        if missing:
+            raise ValueError(f"missing values for parameters {missing}")
+        pvec = [np.array([float(values[k]) for k in P.parameters])]
+        if P.n_reference:
+            t, tc = self.grid(P.tf)
+            for times in (t, tc):
+                r = np.asarray(P.reference(times), dtype=float).reshape(P.n_reference, -1)
+                if not np.all(np.isfinite(r)):
+                    raise ValueError("the reference has non-finite values on the grid")
+                pvec.append(r.T.ravel())
+        return np.concatenate(pvec)
 
     # --- solve ---------------------------------------------------------------------------
 
@@ -377,14 +596,7 @@ class Collocation:
         :class:`SolveError` when the solver fails, unless ``raise_on_failure=False``."""
         P = self.problem
         values = dict(parameters or {})
-        unknown = set(values) - set(P.parameters)
-        if unknown:
-            raise ValueError(f"unknown parameters {sorted(unknown)}; the problem has "
-                             f"{list(P.parameters)}")
-        missing = [k for k in P.parameters if k not in values]
-        if missing:
-            raise ValueError(f"missing values for parameters {missing}")
-        pvec = np.array([float(values[k]) for k in P.parameters])
+        pvec = self.parameter_vector(values)
         args = {"lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg,
                 "p": pvec}
         if guess is None:
@@ -409,22 +621,25 @@ class Collocation:
         result = solver(**args)
         solve_time = time.perf_counter() - t0
         st = solver.stats()
-        X, U, tf, F = (np.array(v) for v in self._unpack(result["x"], pvec))
-        tf = float(np.asarray(tf).item())
+        X, U, tf = self._unpack(np.array(result["x"]).ravel())
+        t = np.linspace(0.0, tf, self.N)
+        npar = len(P.parameters)
+        F = np.array(self._f.map(self.N)(X, U, t[None, :],
+                                         np.tile(pvec[:npar, None], (1, self.N))))
         success = bool(st.get("success", False))
         timings = {k: float(v) for k, v in st.items() if k.startswith("t_wall_")}
         stats = {"n_variables": self.n_variables, "n_constraints": self.n_constraints,
                  "iterations": int(st.get("iter_count", -1)),
                  "status": str(st.get("return_status", "unknown")),
-                 "solver": self.solver_name, "N": self.N,
+                 "solver": self.solver_name, "backend": self.backend, "N": self.N,
                  "build_time": self.build_time, "solve_time": solve_time,
                  "objective": float(result["f"]), "timings": timings}
-        sol = Solution(t=np.linspace(0, tf, self.N), x=X, u=U, tf=tf, xdot=F, success=success,
+        sol = Solution(t=t, x=X, u=U, tf=tf, xdot=F, success=success,
                        stats=stats, state_names=P.state_names, control_names=P.control_names,
                        parameters=values,
                        multipliers={"lam_x": np.array(result["lam_x"]).ravel(),
                                     "lam_g": np.array(result["lam_g"]).ravel()})
-        sol.collocation_error = self.collocation_error(sol, pvec)
+        sol.collocation_error = self.collocation_error(sol, pvec[:npar])
         if not success and raise_on_failure:
             raise SolveError(f"{self.solver_name} failed on N = {self.N}: {stats['status']} "
                              f"after {stats['iterations']} iterations", stats["status"], sol)

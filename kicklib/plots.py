@@ -206,15 +206,10 @@ def sweep_player(leg, solutions, labels, ylabel="angle [deg]", measured=None):
 
 def sparsity(collocation, ax=None):
     """Sparsity of the NLP's constraint Jacobian and of the Lagrangian's Hessian."""
-    import casadi as ca
-
     fig, axes = _axes(ax, ncols=2, figsize=(9, 4.2))
-    w, g, f = collocation.nlp["x"], collocation.nlp["g"], collocation.nlp["f"]
-    jac = ca.jacobian(g, w).sparsity()
-    lam = ca.SX.sym("lam", g.numel())
-    hess = ca.hessian(f + ca.dot(lam, g), w)[0].sparsity()
+    jac, hess = collocation.jacobian_sparsity, collocation.hessian_sparsity
     for axis, sp, name in ((axes[0], jac, "constraint Jacobian"),
-                           (axes[1], hess, "Hessian of the Lagrangian")):
+                           (axes[1], hess, "Hessian of the Lagrangian (upper triangle)")):
         rows, cols = sp.get_triplet()
         axis.plot(cols, rows, ",", color="k")
         axis.set(xlim=(-1, sp.size2()), ylim=(sp.size1(), -1),

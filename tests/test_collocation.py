@@ -15,7 +15,7 @@ def min_energy_double_integrator(**kw):
 
     return OptimalControlProblem(
         nx=2, nu=1, dynamics=lambda x, u, t, p: ca.vertcat(x[1], u[0]),
-        x_initial=[0, 0], x_final=[1, 0], tf=1.0, lagrange=lambda x, u, t, p: u[0] ** 2, **kw)
+        x_initial=[0, 0], x_final=[1, 0], tf=1.0, lagrange=lambda x, u, t, p, r: u[0] ** 2, **kw)
 
 
 def test_exact_on_a_cubic_solution():
@@ -145,3 +145,59 @@ def test_command_line(tmp_path, capsys):
     assert Solution.load(out).N == 10
     with pytest.raises(SystemExit):
         cli(["kick", "--grid", "2"])
+
+
+@pytest.mark.parametrize("backend", ["compiled", "vm"])
+def test_block_derivatives_equal_whole_graph_derivatives(backend):
+    """The assembled gradient, Jacobian and Hessian equal CasADi's own derivatives of the
+    whole NLP, at random points with random multipliers."""
+    import casadi as ca
+
+    problem = kick_problem()
+    blocks = Collocation(problem, 7, backend=backend)
+    whole = Collocation(problem, 7, backend="sx")
+    w, g, f = whole.nlp["x"], whole.nlp["g"], whole.nlp["f"]
+    lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", g.numel())
+    ref = ca.Function("ref", [w, whole.nlp["p"], lam_f, lam_g],
+                      [f, g, ca.gradient(f, w), ca.jacobian(g, w),
+                       ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), w)[0])])
+    rng = np.random.default_rng(1)
+    d = blocks._derivatives
+    for _ in range(3):
+        x = np.clip(blocks.default_guess() + rng.normal(scale=0.2, size=w.numel()), 0.01, None)
+        p, lf, lg = np.zeros(0), rng.uniform(0.5, 2), rng.normal(size=g.numel())
+        f_ref, g_ref, grad_ref, jac_ref, hess_ref = (np.array(ca.densify(v))
+                                                     for v in ref(x, p, lf, lg))
+        f_b, grad_b = (np.array(ca.densify(v)) for v in d["grad_f"](x, p))
+        g_b, jac_b = (np.array(ca.densify(v)) for v in d["jac_g"](x, p))
+        hess_b = np.array(ca.densify(d["hess_lag"](x, p, lf, lg)))
+        np.testing.assert_allclose(f_b, f_ref, rtol=1e-12)
+        np.testing.assert_allclose(g_b, g_ref, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(grad_b, grad_ref, atol=1e-12)
+        np.testing.assert_allclose(jac_b, jac_ref, rtol=1e-9, atol=1e-8)
+        np.testing.assert_allclose(hess_b, hess_ref, rtol=1e-9, atol=1e-7)
+
+
+def test_backends_agree_on_the_kick():
+    sols = {b: Collocation(kick_problem(), 10, backend=b).solve() for b in ("compiled", "sx")}
+    assert sols["compiled"].stats["iterations"] == sols["sx"].stats["iterations"]
+    np.testing.assert_allclose(sols["compiled"].x, sols["sx"].x, atol=1e-7)
+    assert abs(sols["compiled"].tf - sols["sx"].tf) < 1e-9
+
+
+def test_compiled_library_is_cached(tmp_path, monkeypatch):
+    from kicklib import codegen
+
+    monkeypatch.setenv("KICKLIB_CACHE_DIR", str(tmp_path))
+    Collocation(min_energy_double_integrator(), 5, backend="compiled")
+    libs = list(tmp_path.glob("dircol_interval_*.so"))
+    assert len(libs) == 1
+    mtime = libs[0].stat().st_mtime_ns
+    sol = Collocation(min_energy_double_integrator(), 9, backend="compiled").solve()
+    assert [p.stat().st_mtime_ns for p in tmp_path.glob("*.so")] == [mtime]   # reused
+    np.testing.assert_allclose(sol.x[0], 3 * sol.t**2 - 2 * sol.t**3, atol=1e-8)
+    # without a C compiler the same functions run in CasADi's virtual machine
+    monkeypatch.setattr(codegen, "compiler", lambda: None)
+    assert Collocation(min_energy_double_integrator(), 5, backend="auto").backend == "sx"
+    sol_vm = Collocation(min_energy_double_integrator(), 5, backend="compiled").solve()
+    np.testing.assert_allclose(sol_vm.u[0], 6 - 12 * sol_vm.t, atol=1e-7)
