@@ -11,6 +11,10 @@ Equations of motion (paper eq. 1, no contact):
     gamma_dot   = c1 (c2 u - gamma)
 
 solved for ``q_ddot`` by the Articulated Body Algorithm (:meth:`PlanarChain.aba`).
+
+The leg faces +x. :class:`PlanarChain` angles are counter-clockwise relative rotations, so hip
+flexion is +q1 in the chain but knee flexion (the heel swings back) is clockwise: the chain's
+coordinates are ``(q1, -q2)``, its joint torques ``(tau_hip, -tau_knee)``.
 """
 
 from __future__ import annotations
@@ -279,12 +283,32 @@ class Leg:
 
     # --- dynamics ----------------------------------------------------------------------------
 
+    @staticmethod
+    def _chain(v) -> list:
+        """Anatomical (hip flexion, knee flexion) -> the chain's CCW coordinates (and back)."""
+        v = entries(v, 2)
+        return [v[0], -v[1]]
+
+    def forward_dynamics(self, q, qd, tau):
+        """Joint accelerations (2,) from joint torques (flexion +) by the ABA."""
+        qdd = self.chain.aba(self._chain(q), self._chain(qd), self._chain(tau))
+        return stack(self._chain(qdd))
+
+    def inverse_dynamics(self, q, qd, qdd):
+        """Joint torques (2,, flexion +) that produce ``qdd``: RNEA of the chain."""
+        tau = self.chain.rnea(self._chain(q), self._chain(qd), self._chain(qdd))
+        return stack(self._chain(tau))
+
+    def joint_positions(self, q):
+        """Hip, knee and ankle positions (x forward, y up) at anatomical angles ``q``."""
+        return self.chain.joint_positions(self._chain(q))
+
     def rhs(self, x, u):
         """State derivative ``x_dot = f(x, u)`` (9,): numbers in, numbers out; CasADi in,
         CasADi out."""
         xs, us = entries(x, self.nx), entries(u, self.nu)
         q, qd, gamma = xs[0:2], xs[2:4], xs[4:9]
-        qdd = entries(self.chain.aba(q, qd, self.joint_torques(xs)), 2)
+        qdd = entries(self.forward_dynamics(q, qd, self.joint_torques(xs)), 2)
         gamma_dot = [activation_rate(us[i], gamma[i], self.c1, self.c2) for i in range(5)]
         return stack([qd[0], qd[1], qdd[0], qdd[1], *gamma_dot])
 

@@ -25,7 +25,7 @@ def draw_leg(leg, q, ax=None, color="k", alpha=1.0, label=None):
     """Stick figure of the leg at joint angles ``q = (hip_flexion, knee_flexion)``: the hip is
     at the origin, the leg hangs along -y, flexion swings it forward (+x)."""
     fig, ax = _axes(ax, figsize=(4, 5))
-    points = np.array([[float(x), float(y)] for x, y in leg.chain.joint_positions(q)])
+    points = np.array([[float(x), float(y)] for x, y in leg.joint_positions(q)])
     ax.plot(points[:, 0], points[:, 1], "-o", color=color, alpha=alpha, lw=3, ms=5,
             label=label)
     ax.plot([-0.15, 0.15], [0.0, 0.0], color="0.5", lw=1)  # pelvis line (fixed)
@@ -155,7 +155,7 @@ def kick_animation(leg, solutions, labels=None, frames: int = 30):
         s = sols[0]
         t = s.tf * k / (frames - 1)
         pts = np.array([[float(a), float(b)] for a, b in
-                        leg.chain.joint_positions(s.state([t])[:2, 0])])
+                        leg.joint_positions(s.state([t])[:2, 0])])
         line.set_data(pts[:, 0], pts[:, 1])
         cursor.set_xdata([t, t])
         title.set_text(f"{labels[0]}, t = {t:.3f} s")

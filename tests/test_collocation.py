@@ -86,9 +86,11 @@ def test_kick_activations_make_anatomical_sense(kicks):
     assert u["GLU"].max() < 0.1                     # hip extensors would only slow it
     assert u["VAS"][late].max() > 0.9               # knee extensors fire late ...
     assert u["VAS"][~late].max() < 0.1              # ... not at the start
-    early = sol.t < 0.4 * sol.tf                    # the knee extends at once; a hamstring
-    assert u["HAM"][early].max() > 0.5              # burst brakes it at its extension limit
-    assert sol.x[1][early].min() < -0.04
+    assert u["RF"].mean() > 0.7                     # the biarticular hip flexor / knee extensor
+    assert u["HAM"][late].max() > 0.5               # a hamstring burst stops the knee at the end
+    assert u["HAM"][~late].max() < 0.1
+    assert sol.x[1].max() > 0.3                     # counter-movement: the shank lags, the knee
+    assert sol.x[1][:5].max() < 0.2                 # flexes from 0.15 before it whips out
 
 
 def test_warm_start_from_another_grid(kicks):

@@ -81,8 +81,19 @@ def test_symbolic_and_numeric_rhs_agree(leg):
 def test_rhs_satisfies_inverse_dynamics(leg):
     x = np.array([0.3, 0.9, 2.0, -5.0, 0.2, 0.1, 0.5, 0.7, 0.9])
     xdot = leg.rhs(x, np.zeros(5))
-    tau = leg.chain.rnea(x[:2], x[2:4], xdot[2:4])
+    tau = leg.inverse_dynamics(x[:2], x[2:4], xdot[2:4])
     np.testing.assert_allclose(tau, leg.joint_torques(x), atol=1e-9)
+    # the chain sees (q1, -q2): a flexed knee puts the ankle behind the knee
+    (_, _), (xk, _), (xa, _) = leg.joint_positions([0.0, 0.5])
+    assert xk == 0.0 and xa < -0.2
+    # static gravity torques: holding a horizontal thigh with the shank pointing forward-down
+    # takes a hip flexion and a knee *extension* torque; a hanging thigh with a flexed knee
+    # (shank behind) takes a knee flexion torque
+    tau = leg.inverse_dynamics([np.pi / 2, 0.5], [0.0, 0.0], [0.0, 0.0])
+    assert tau[0] > 0 and tau[1] < 0
+    m2, c2, g = leg.chain.masses[1], leg.chain.com[1], leg.chain.gravity
+    np.testing.assert_allclose(leg.inverse_dynamics([0.0, 0.5], [0, 0], [0, 0])[1],
+                               m2 * g * c2 * np.sin(0.5))
     np.testing.assert_allclose(xdot[4:], leg.c1 * (0 - x[4:]))
 
 
