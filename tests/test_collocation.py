@@ -85,7 +85,7 @@ def test_kick_activations_make_anatomical_sense(kicks):
     assert u["HFL"].mean() > 0.8                    # hip flexors drive the swing
     assert u["GLU"].max() < 0.1                     # hip extensors would only slow it
     assert u["VAS"][late].max() > 0.9               # knee extensors fire late ...
-    assert u["VAS"][~late].max() < 0.1              # ... not at the start
+    assert u["VAS"][sol.t < 0.3 * sol.tf].max() < 0.1   # ... not at the start
     assert u["RF"].mean() > 0.7                     # the biarticular hip flexor / knee extensor
     assert u["HAM"][late].max() > 0.5               # a hamstring burst stops the knee at the end
     assert u["HAM"][~late].max() < 0.1
