@@ -79,3 +79,106 @@ def time_optimal_kick(N: int = 60, solver: str = "ipopt", leg: Leg | None = None
     ``guess``. Raises :class:`kicklib.SolveError` if the solver fails."""
     colloc = kick_transcription(N, solver, leg, options)
     return colloc.solve(guess, raise_on_failure=raise_on_failure)
+
+
+# --- analysis of a measured motion (paper Sec. V.B) ---------------------------------------
+
+TRACKING_HIP_RANGE = (-0.6, 1.8)     # the measured kicks leave the paper's kick ranges:
+TRACKING_KNEE_RANGE = (-0.05, 2.0)   # CMU 10_06 starts at 100 deg (1.75 rad) knee flexion
+DEFAULT_EFFORT_WEIGHT = 1e-3
+
+
+def tracking_problem(measured, leg: Leg | None = None, initial_calcium: float | None = None,
+                     fix_initial_velocity: bool = True) -> OptimalControlProblem:
+    """The paper's analysis problem for a measured motion ``measured`` (``t``, ``angles(t)``,
+    ``velocities(t)``, ``duration``), with the effort weight c as an NLP parameter:
+
+        J = integral_0^tf (q1 - phi_hip)^2 + (q2 - phi_knee)^2 + c u'u dt.
+
+    tf is the measured duration; q and q_dot at t = 0 are the measurement's (q_dot free with
+    ``fix_initial_velocity=False``: a velocity differentiated from noisy data is the least
+    reliable number in it); the calcium states at t = 0 are free (a measured kick starts with
+    its muscles already active) unless ``initial_calcium`` fixes them."""
+    leg = leg or _default_leg()
+    q0 = measured.angles([0.0])[:, 0]
+    qd0 = measured.velocities([0.0])[:, 0]
+    x0 = np.full(9, np.nan)
+    x0[:2] = q0
+    if fix_initial_velocity:
+        x0[2:4] = qd0
+    if initial_calcium is not None:
+        if not 0 <= initial_calcium <= 1:
+            raise ValueError(f"initial_calcium = {initial_calcium} must lie in [0, 1]")
+        x0[4:] = initial_calcium
+    lo = [TRACKING_HIP_RANGE[0], TRACKING_KNEE_RANGE[0], -VELOCITY_LIMIT, -VELOCITY_LIMIT,
+          *[0.0] * 5]
+    hi = [TRACKING_HIP_RANGE[1], TRACKING_KNEE_RANGE[1], VELOCITY_LIMIT, VELOCITY_LIMIT,
+          *[1.0] * 5]
+    for i, name in enumerate(("hip", "knee")):
+        if not lo[i] <= q0[i] <= hi[i]:
+            raise ValueError(f"the measured {name} angle at the start, {q0[i]:.3f} rad, is "
+                             f"outside the tracking range [{lo[i]}, {hi[i]}]")
+
+    def lagrange(x, u, t, p, r):
+        return (x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + p[0] * (u.T @ u)
+
+    return OptimalControlProblem(
+        nx=9, nu=5, dynamics=_leg_dynamics(leg), x_lower=lo, x_upper=hi,
+        u_lower=np.zeros(5), u_upper=np.ones(5), x_initial=x0, tf=float(measured.duration),
+        lagrange=lagrange, parameters=("c",), reference=measured.angles, n_reference=2,
+        x_scale=X_SCALE, state_names=leg.state_names,
+        control_names=tuple(f"u_{m}" for m in leg.muscle_names))
+
+
+def measured_guess(colloc: Collocation, measured) -> np.ndarray:
+    """The paper's starting solution for the analysis: the measured angles (and their
+    velocities) for the joint states, calcium and excitations 0."""
+    t, _ = colloc.grid(colloc.problem.tf)
+    X = np.zeros((9, t.size))
+    X[:2] = measured.angles(t)
+    X[2:4] = measured.velocities(t)
+    P = colloc.problem
+    X = np.clip(X, P.x_lower[:, None], P.x_upper[:, None])
+    return colloc._pack(X, np.zeros((5, t.size)), P.tf)
+
+
+def track_motion(measured, c: float = DEFAULT_EFFORT_WEIGHT, N: int = 60,
+                 leg: Leg | None = None, solver: str = "ipopt", guess: Solution | None = None,
+                 options: dict | None = None, raise_on_failure: bool = True,
+                 initial_calcium: float | None = None,
+                 fix_initial_velocity: bool = True) -> Solution:
+    """Muscle excitations whose simulated motion best fits ``measured`` (paper Sec. V.B).
+
+    Starts from the measured motion (or ``guess``, e.g. the solution for a nearby c). Raises
+    :class:`kicklib.SolveError` if the solver fails."""
+    if not (c >= 0 and np.isfinite(c)):
+        raise ValueError(f"effort weight c = {c} must be a finite number >= 0")
+    colloc = tracking_transcription(measured, N, leg, solver, options, initial_calcium,
+                                    fix_initial_velocity)
+    start = guess if guess is not None else measured_guess(colloc, measured)
+    return colloc.solve(start, parameters={"c": c}, raise_on_failure=raise_on_failure)
+
+
+_TRACKING: dict = {}
+
+
+def tracking_transcription(measured, N: int = 60, leg: Leg | None = None,
+                           solver: str = "ipopt", options: dict | None = None,
+                           initial_calcium: float | None = None,
+                           fix_initial_velocity: bool = True) -> Collocation:
+    """The analysis NLP for ``measured`` on N points, built once and reused for every c."""
+    key = (id(measured), int(N), id(leg), solver, tuple(sorted((options or {}).items())),
+           initial_calcium, fix_initial_velocity)
+    if key not in _TRACKING:
+        if len(_TRACKING) > 32:
+            _TRACKING.clear()
+        problem = tracking_problem(measured, leg, initial_calcium, fix_initial_velocity)
+        _TRACKING[key] = (measured, Collocation(problem, N, solver, options))
+    return _TRACKING[key][1]
+
+
+def rms_error_deg(solution: Solution, measured, n: int = 400) -> tuple[float, float]:
+    """RMS difference between the solution's and the measured hip and knee angles, degrees."""
+    t = np.linspace(0, solution.tf, n)
+    diff = solution.state(t)[:2] - measured.angles(t)
+    return tuple(float(v) for v in np.degrees(np.sqrt(np.mean(diff**2, axis=1))))
