@@ -24,6 +24,7 @@ sphinx:
   config:
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true
+    nb_ipywidgets_js: {}   # live widgets need a kernel; the static book shows frame players
     bibtex_reference_style: author_year
     html_show_copyright: false
     html_context:

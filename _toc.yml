@@ -4,3 +4,6 @@ chapters:
   - file: book/01_problem
   - file: book/02_multibody
   - file: book/03_muscles
+  - file: book/05_collocation
+  - file: book/06_time_optimal_kick
+  - file: book/07_measured_kick

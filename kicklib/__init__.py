@@ -6,9 +6,12 @@ the paper's two-joint five-muscle leg and DIRCOL-style direct collocation.
 """
 
 from .collocation import Collocation, OptimalControlProblem, Solution, SolveError, solve_refined
+from .kick import time_optimal_kick, track_motion
 from .leg import Leg, SimulationResult, default_parameters
+from .mocap import MeasuredMotion, MocapError, load_cmu_kick
 from .multibody import PlanarChain
 
-__all__ = ["Collocation", "Leg", "OptimalControlProblem", "PlanarChain", "SimulationResult",
-           "Solution", "SolveError", "default_parameters", "solve_refined"]
+__all__ = ["Collocation", "Leg", "MeasuredMotion", "MocapError", "OptimalControlProblem",
+           "PlanarChain", "SimulationResult", "Solution", "SolveError", "default_parameters",
+           "load_cmu_kick", "solve_refined", "time_optimal_kick", "track_motion"]
 __version__ = "0.1.0"

@@ -12,6 +12,28 @@ MUSCLE_COLOURS = {"HFL": "tab:blue", "GLU": "tab:orange", "HAM": "tab:green",
                   "RF": "tab:red", "VAS": "tab:purple"}
 
 
+# FuncAnimation.to_jshtml links Font Awesome from a CDN for its button icons; the book must
+# work offline, so the icons become Unicode symbols and the link is dropped.
+_PLAYER_ICONS = {
+    "fa fa-minus": "&minus;", "fa fa-fast-backward": "|&#x25C0;",
+    "fa fa-step-backward": "&#x2039;", "fa fa-play fa-flip-horizontal": "&#x25C0;",
+    "fa fa-pause": "&#x2016;", "fa fa-play": "&#x25B6;", "fa fa-step-forward": "&#x203A;",
+    "fa fa-fast-forward": "&#x25B6;|", "fa fa-plus": "+",
+}
+
+
+def offline_player(html: str) -> str:
+    """A ``to_jshtml`` frame player that needs no network (no CDN stylesheet)."""
+    import re
+
+    html = re.sub(r'<link rel="stylesheet"\s+href="https://[^"]*font-awesome[^"]*">', "", html)
+    for cls, symbol in _PLAYER_ICONS.items():
+        html = html.replace(f'<i class="{cls}"></i>', symbol)
+    if "font-awesome" in html or "<i class=\"fa" in html:
+        raise RuntimeError("matplotlib's frame player template changed: update offline_player")
+    return html
+
+
 def _axes(ax=None, ncols=1, nrows=1, figsize=(6, 4), **kw):
     import matplotlib.pyplot as plt
 
@@ -162,7 +184,7 @@ def kick_animation(leg, solutions, labels=None, frames: int = 30):
         return line, cursor, title
 
     anim = FuncAnimation(fig, update, frames=frames, interval=60, blit=False)
-    html = anim.to_jshtml(default_mode="once")
+    html = offline_player(anim.to_jshtml(default_mode="once"))
     plt.close(fig)
     return html
 
@@ -199,7 +221,7 @@ def sweep_player(leg, solutions, labels, ylabel="angle [deg]", measured=None):
         return (*lines, title)
 
     anim = FuncAnimation(fig, update, frames=len(solutions), interval=400)
-    html = anim.to_jshtml(default_mode="once")
+    html = offline_player(anim.to_jshtml(default_mode="once"))
     plt.close(fig)
     return html
 
