@@ -52,6 +52,9 @@ lint: setup
 
 bench: setup
 	$(PY) benchmarks/bench_aba.py
+	$(PY) benchmarks/bench_kick.py
+	$(PY) benchmarks/bench_track.py
+	$(PY) benchmarks/bench_shooting.py
 
 clean:
 	rm -rf _build .pytest_cache

@@ -1,0 +1,215 @@
+"""Inverse dynamics and static optimisation: the classic route from a measured motion to muscles.
+
+1. Differentiate the measured angles twice (smoothing splines, smoothing chosen by
+   generalised cross-validation; Woltring 1986, Adv Eng Softw 8:104; SciPy's
+   ``make_smoothing_spline``).
+2. Joint torques by inverse dynamics, ``tau = M(q) q_ddot + C + G`` (:meth:`Leg.inverse_dynamics`,
+   the RNEA), less what the passive structures supply: ``tau_muscle = tau - tau_passive(q)
+   + d q_dot``.
+3. Static optimisation, frame by frame: muscle forces F with ``R(q)^T F = tau_muscle`` and
+   ``F_max f_PE <= F <= F_max (f_L f_V + f_PE)`` (what each muscle can produce at that length
+   and velocity), minimising one of the merit functions the paper names (Sec. II):
+
+   * ``"forces"``: sum of muscle forces, sum F_i;
+   * ``"scaled_forces"``: forces scaled by each muscle's strength, sum F_i / F_max,i
+     (strength stands in for the cross-section);
+   * ``"activations"``: sum of squared activations, sum a_i^2 (Crowninshield & Brand 1981).
+
+   Frames where no distribution exists (the torque exceeds what the muscles can give) are
+   reported, not dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .leg import Leg
+
+MERIT_FUNCTIONS = ("forces", "scaled_forces", "activations")
+
+
+def differentiate(t, angles, smoothing: str | float = "gcv"):
+    """Angles, velocities and accelerations from sampled angles (2, K) by cubic smoothing
+    splines; ``smoothing`` is ``"gcv"`` (generalised cross-validation) or a fixed lambda."""
+    from scipy.interpolate import make_smoothing_spline
+
+    t = np.asarray(t, dtype=float)
+    lam = None if smoothing == "gcv" else float(smoothing)
+    out = np.zeros((3, 2, t.size))
+    for j in range(2):
+        spline = make_smoothing_spline(t, np.asarray(angles[j], dtype=float), lam=lam)
+        out[0, j], out[1, j], out[2, j] = spline(t), spline(t, 1), spline(t, 2)
+    return out[0], out[1], out[2]
+
+
+def muscle_torques_from_motion(leg: Leg, q, qd, qdd) -> np.ndarray:
+    """Joint torques (2, K) the muscles must supply: inverse dynamics less passive torques."""
+    total = leg.inverse_dynamics(q, qd, qdd)
+    passive = leg.passive_torques(q)
+    damping = np.array(leg.damping)[:, None] * np.asarray(qd)
+    return total - passive + damping
+
+
+@dataclass
+class StaticOptimisation:
+    """Per-frame muscle forces (5, K), activations (5, K), joint torques (2, K) and whether a
+    distribution existed (K,)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    torques: np.ndarray
+    forces: np.ndarray
+    activations: np.ndarray
+    feasible: np.ndarray
+    merit: str
+
+    @property
+    def infeasible_frames(self) -> np.ndarray:
+        return np.flatnonzero(~self.feasible)
+
+
+def _capacity(leg: Leg, q, qd):
+    """Per muscle: passive force (N), maximal active force (N) at this length and velocity."""
+    from .muscle import force_length, force_velocity, parallel_elastic
+
+    l_ce = leg.fibre_lengths(q)
+    v_ce = leg.fibre_velocities(q, qd)
+    passive, active = np.zeros(5), np.zeros(5)
+    for i, m in enumerate(leg.muscles):
+        ln = l_ce[i] / m.optimal_length
+        vn = v_ce[i] / (m.max_velocity * m.optimal_length)
+        passive[i] = m.max_force * parallel_elastic(ln)
+        active[i] = m.max_force * max(force_length(ln) * force_velocity(vn), 0.0)
+    return passive, active
+
+
+def distribute(leg: Leg, q, qd, torque, merit: str = "activations"):
+    """Muscle forces (5,) for one frame, or None if no distribution exists."""
+    from scipy.optimize import linprog, minimize
+
+    R = leg.moment_arms(q)                                  # (5, 2)
+    passive, active = _capacity(leg, q, qd)
+    fmax = np.array([m.max_force for m in leg.muscles])
+    lo, hi = passive, passive + active
+    if merit in ("forces", "scaled_forces"):
+        cost = np.ones(5) if merit == "forces" else 1.0 / fmax
+        res = linprog(cost, A_eq=R.T, b_eq=torque, bounds=list(zip(lo, hi)), method="highs")
+        return res.x if res.status == 0 else None
+    # activations: F = passive + a * active, minimise sum a^2 subject to R^T F = torque
+    A = R.T * active[None, :]
+    b = torque - R.T @ passive
+    res = minimize(lambda a: a @ a, np.full(5, 0.1), jac=lambda a: 2 * a, method="SLSQP",
+                   bounds=[(0.0, 1.0)] * 5,
+                   constraints=[{"type": "eq", "fun": lambda a: A @ a - b, "jac": lambda a: A}],
+                   options={"ftol": 1e-12, "maxiter": 200})
+    if not res.success or np.abs(A @ res.x - b).max() > 1e-6 * (1 + np.abs(b).max()):
+        return None
+    return passive + res.x * active
+
+
+def static_optimisation(leg: Leg, t, q, qd, qdd, merit: str = "activations"
+                        ) -> StaticOptimisation:
+    """Inverse dynamics, then the muscle-force distribution of every frame."""
+    if merit not in MERIT_FUNCTIONS:
+        raise ValueError(f"unknown merit function {merit!r}; choose one of {MERIT_FUNCTIONS}")
+    q, qd, qdd = (np.asarray(v, dtype=float) for v in (q, qd, qdd))
+    torques = muscle_torques_from_motion(leg, q, qd, qdd)
+    K = q.shape[1]
+    forces, acts = np.full((5, K), np.nan), np.full((5, K), np.nan)
+    feasible = np.zeros(K, dtype=bool)
+    for k in range(K):
+        F = distribute(leg, q[:, k], qd[:, k], torques[:, k], merit)
+        if F is None:
+            continue
+        feasible[k] = True
+        forces[:, k] = F
+        passive, active = _capacity(leg, q[:, k], qd[:, k])
+        acts[:, k] = np.where(active > 1e-9, (F - passive) / np.maximum(active, 1e-9), 0.0)
+    return StaticOptimisation(np.asarray(t, dtype=float), q, torques, forces, acts, feasible,
+                              merit)
+
+
+def analyse_motion(leg: Leg, measured, merit: str = "activations", smoothing="gcv",
+                   rate: float | None = None) -> StaticOptimisation:
+    """Inverse dynamics + static optimisation of a :class:`~kicklib.mocap.MeasuredMotion`
+    (its raw angles in the kick window, differentiated by smoothing splines)."""
+    start, end = measured.window
+    mask = (measured.trial_t >= start - 1e-9) & (measured.trial_t <= end + 1e-9)
+    t = measured.trial_t[mask] - start
+    raw = np.array([measured.raw_hip[mask], measured.raw_knee[mask]])
+    q, qd, qdd = differentiate(t, raw, smoothing)
+    return static_optimisation(leg, t, q, qd, qdd, merit)
+
+
+@dataclass
+class NoiseSensitivity:
+    """Errors against each method's own noise-free result, per noise amplitude (deg):
+    RMS joint-torque error (Nm, hip and knee summed) and RMS activation error."""
+
+    amplitudes_deg: np.ndarray
+    inverse_torque: np.ndarray
+    forward_torque: np.ndarray
+    inverse_activation: np.ndarray
+    forward_activation: np.ndarray
+
+    def table(self) -> str:
+        lines = [f"{'noise [deg]':>11} {'torque err ID':>14} {'torque err fwd':>15} "
+                 f"{'activation err ID':>18} {'activation err fwd':>19}"]
+        for row in zip(self.amplitudes_deg, self.inverse_torque, self.forward_torque,
+                       self.inverse_activation, self.forward_activation):
+            lines.append(f"{row[0]:>11.2f} {row[1]:>14.2f} {row[2]:>15.2f} {row[3]:>18.3f} "
+                         f"{row[4]:>19.3f}")
+        return "\n".join(lines)
+
+
+def noise_sensitivity(leg: Leg, t, hip, knee, amplitudes_deg=(0.1, 0.5, 1.0, 2.0),
+                      c: float = 1e-3, seeds: int = 3, N: int = 60,
+                      merit: str = "activations") -> NoiseSensitivity:
+    """Add zero-mean Gaussian noise to sampled angles (rad, uniform ``t``) and compare how
+    inverse dynamics + static optimisation (twice-differentiated data) and forward-dynamics
+    tracking (the paper's analysis) change, each against its own noise-free result.
+
+    Torques: inverse dynamics' muscle torques vs the tracked motion's muscle torques
+    ``R^T F``; activations: static optimisation's ``a`` vs the tracked calcium ``gamma``;
+    all on the samples inside the motion (5 % trimmed at each end for the splines)."""
+    from .kick import track_motion
+    from .mocap import motion_from_samples
+
+    t, hip, knee = (np.asarray(v, dtype=float) for v in (t, hip, knee))
+    inner = slice(max(1, t.size // 20), t.size - max(1, t.size // 20))
+    frames = np.arange(t.size)[inner][::2]
+
+    def inverse_route(h, k):
+        q, qd, qdd = differentiate(t, np.array([h, k]))
+        so = static_optimisation(leg, t[frames], q[:, frames], qd[:, frames], qdd[:, frames],
+                                 merit)
+        return so.torques, np.nan_to_num(so.activations, nan=1.0)
+
+    def forward_route(h, k, guess=None):
+        measured = motion_from_samples(t, h, k)
+        sol = track_motion(measured, c=c, N=N, leg=leg, guess=guess)
+        x = sol.state(t[frames])
+        torques = np.array([leg.muscle_torques(xi) for xi in x.T]).T
+        return torques, x[4:], sol
+
+    ref_id = inverse_route(hip, knee)
+    ref_fw_t, ref_fw_a, ref_sol = forward_route(hip, knee)
+    rng = np.random.default_rng(0)
+    out = {k: [] for k in ("it", "ft", "ia", "fa")}
+    for amp in amplitudes_deg:
+        acc = {k: [] for k in out}
+        for _ in range(seeds):
+            nh = hip + np.radians(amp) * rng.normal(size=t.size)
+            nk = knee + np.radians(amp) * rng.normal(size=t.size)
+            id_t, id_a = inverse_route(nh, nk)
+            fw_t, fw_a, _ = forward_route(nh, nk, ref_sol)
+            acc["it"].append(np.sqrt(np.mean((id_t - ref_id[0]) ** 2, axis=1)).sum())
+            acc["ft"].append(np.sqrt(np.mean((fw_t - ref_fw_t) ** 2, axis=1)).sum())
+            acc["ia"].append(np.sqrt(np.mean((id_a - ref_id[1]) ** 2)))
+            acc["fa"].append(np.sqrt(np.mean((fw_a - ref_fw_a) ** 2)))
+        for k in out:
+            out[k].append(float(np.mean(acc[k])))
+    return NoiseSensitivity(np.asarray(amplitudes_deg, dtype=float), np.array(out["it"]),
+                            np.array(out["ft"]), np.array(out["ia"]), np.array(out["fa"]))
