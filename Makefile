@@ -45,7 +45,7 @@ test-html: setup browser book
 	$(PY) -m pytest -q -p no:cacheprovider html_tests
 
 lab: setup
-	$(VENV)/bin/jupyter lab book/
+	$(VENV)/bin/jupyter lab $$([ "$$(id -u)" = 0 ] && echo --allow-root) book/
 
 lint: setup
 	$(VENV)/bin/ruff check kicklib tests html_tests benchmarks

@@ -19,10 +19,19 @@ class _Explorer:
         self.solutions: dict[tuple, Solution] = {}
         self.last_error: str | None = None
 
-    def _nearest(self, key, distance) -> Solution | None:
-        if not self.solutions:
-            return None
-        return self.solutions[min(self.solutions, key=lambda k: distance(k, key))]
+    def _solve(self, key: tuple, distance, compute) -> Solution | None:
+        """The solution for ``key``: recalled, or computed by ``compute(guess)`` warm-started
+        from the nearest earlier key; None (with ``last_error``) if the solver fails."""
+        if key not in self.solutions:
+            guess = (self.solutions[min(self.solutions, key=lambda k: distance(k, key))]
+                     if self.solutions else None)
+            try:
+                self.solutions[key] = compute(guess)
+            except SolveError as err:
+                self.last_error = str(err)
+                return None
+        self.last_error = None
+        return self.solutions[key]
 
     def _show(self, output, sol, draw):
         import matplotlib.pyplot as plt
@@ -50,17 +59,9 @@ class TrackingExplorer(_Explorer):
     def update(self, c: float, N: int) -> Solution | None:
         """Solve (or recall) the analysis for (c, N), warm-started from the nearest earlier
         solution. Returns None (and sets ``last_error``) if the solver fails."""
-        key = (float(c), int(N))
-        if key not in self.solutions:
-            guess = self._nearest(key, self._distance)
-            try:
-                self.solutions[key] = track_motion(self.measured, c=c, N=N, leg=self.leg,
-                                                   guess=guess)
-            except SolveError as err:
-                self.last_error = str(err)
-                return None
-        self.last_error = None
-        return self.solutions[key]
+        return self._solve((float(c), int(N)), self._distance,
+                           lambda guess: track_motion(self.measured, c=c, N=N, leg=self.leg,
+                                                      guess=guess))
 
     def draw(self, sol: Solution):
         from . import plots
@@ -102,16 +103,9 @@ class KickExplorer(_Explorer):
         self.leg = leg
 
     def update(self, N: int) -> Solution | None:
-        key = (int(N),)
-        if key not in self.solutions:
-            guess = self._nearest(key, lambda a, b: abs(a[0] - b[0]))
-            try:
-                self.solutions[key] = kick_transcription(N, leg=self.leg).solve(guess)
-            except SolveError as err:
-                self.last_error = str(err)
-                return None
-        self.last_error = None
-        return self.solutions[key]
+        """Solve (or recall) the kick on N points, warm-started from the nearest grid."""
+        return self._solve((int(N),), lambda a, b: abs(a[0] - b[0]),
+                           lambda guess: kick_transcription(N, leg=self.leg).solve(guess))
 
     def draw(self, sol: Solution):
         from . import plots
