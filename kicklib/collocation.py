@@ -33,7 +33,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-SOLVERS = ("ipopt", "sqpmethod", "fatrop")
+# IPOPT (interior point, MUMPS) is the default; CasADi's sqpmethod (with qrqp) is the SQP
+# method closest to the paper's SNOPT. fatrop (CasADi's structure-exploiting interior point)
+# was measured on this kick at 544 iterations / 9 s for N = 60 and is not offered.
+SOLVERS = ("ipopt", "sqpmethod")
 
 DEFAULT_IPOPT = {
     "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
@@ -288,7 +291,10 @@ class Collocation:
             raise ValueError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
         if backend == "auto":
             from .codegen import compiler
-            backend = "compiled" if compiler() else "sx"
+            backend = "compiled" if compiler() and solver == "ipopt" else "sx"
+        if solver != "ipopt" and backend != "sx":
+            raise ValueError(f"solver {solver!r} needs backend 'sx' (the assembled derivatives "
+                             f"are wired to IPOPT only), not {backend!r}")
         self.problem, self.N, self.solver_name, self.backend = problem, int(N), solver, backend
         self.options = dict(options or {})
         t0 = time.perf_counter()
@@ -503,15 +509,12 @@ class Collocation:
             derivs = {**derivs, "calc_lam_p": False, "no_nlp_grad": True}
         if name == "ipopt":
             opts = {**DEFAULT_IPOPT, **(WARM_IPOPT if warm else {}), **derivs, **self.options}
-        elif name == "sqpmethod":
+        else:
             opts = {"qpsol": "qrqp", "print_time": False, "print_header": False,
                     "print_iteration": False, "qpsol_options": {"print_iter": False,
                                                                 "print_header": False,
                                                                 "error_on_fail": False},
-                    "max_iter": 200, "error_on_fail": False, **derivs, **self.options}
-        else:
-            opts = {"print_time": False, "fatrop.print_level": 0, "structure_detection": "auto",
-                    "error_on_fail": False, **self.options}
+                    "max_iter": 200, "error_on_fail": False, **self.options}
         try:
             return ca.nlpsol("dircol", name, self.nlp, opts)
         except RuntimeError as err:

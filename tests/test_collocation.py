@@ -203,3 +203,16 @@ def test_compiled_library_is_cached(tmp_path, monkeypatch):
     assert Collocation(min_energy_double_integrator(), 5, backend="auto").backend == "sx"
     sol_vm = Collocation(min_energy_double_integrator(), 5, backend="compiled").solve()
     np.testing.assert_allclose(sol_vm.u[0], 6 - 12 * sol_vm.t, atol=1e-7)
+
+
+def test_sqpmethod_is_selectable_and_reports_its_failure():
+    colloc = Collocation(kick_problem(), 10, solver="sqpmethod")
+    assert colloc.backend == "sx"
+    sol = colloc.solve(raise_on_failure=False)
+    # CasADi's SQP with qrqp does not converge on this kick (nor did it for the research
+    # notes); what matters here is that the failure is reported, not returned as a result
+    if not sol.success:
+        with pytest.raises(SolveError):
+            colloc.solve()
+    with pytest.raises(ValueError, match="needs backend 'sx'"):
+        Collocation(kick_problem(), 10, solver="sqpmethod", backend="compiled")
