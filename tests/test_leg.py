@@ -49,10 +49,11 @@ def test_curves():
 def test_isometric_torques_are_plausible(leg):
     """Maximal isometric joint torques near those reported for young men.
 
-    Reference ranges (Anderson, Madigan & Nussbaum 2007, J Biomech 40:3105, Fig. 3-6, young
-    men; approximate): hip flexion 100-250 Nm, hip extension 150-350 Nm, knee extension
-    150-300 Nm at 40-80 deg flexion, knee flexion 80-180 Nm near extension. The Song & Geyer
-    set is weak in knee extension near full extension (documented in leg.toml's source notes).
+    The ranges are deliberately wide: the order of magnitude of maximal voluntary isometric
+    torques of young men as modelled by Anderson, Madigan & Nussbaum (2007), J Biomech
+    40:3105 (hip flexion/extension, knee flexion/extension); they were not re-checked against
+    that paper's tables in this project. The Song & Geyer set is weak in knee extension near
+    full extension (see ../shared/research/model-parameters.md, section 5).
     """
     T = leg.isometric_torques([0.4, 0.8])         # 23 deg hip, 46 deg knee flexion
     hip_flexion, hip_extension = T[[0, 3], 0].sum(), -T[[1, 2], 0].sum()
