@@ -131,8 +131,8 @@ def static_optimisation(leg: Leg, t, q, qd, qdd, merit: str = "activations"
                               merit)
 
 
-def analyse_motion(leg: Leg, measured, merit: str = "activations", smoothing="gcv",
-                   rate: float | None = None) -> StaticOptimisation:
+def analyse_motion(leg: Leg, measured, merit: str = "activations",
+                   smoothing="gcv") -> StaticOptimisation:
     """Inverse dynamics + static optimisation of a :class:`~kicklib.mocap.MeasuredMotion`
     (its raw angles in the kick window, differentiated by smoothing splines)."""
     start, end = measured.window

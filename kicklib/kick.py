@@ -49,21 +49,27 @@ def kick_problem(leg: Leg | None = None, tf_guess: float = 0.3,
         state_names=leg.state_names, control_names=tuple(f"u_{m}" for m in leg.muscle_names))
 
 
-@lru_cache(maxsize=16)
-def _kick_transcription(N: int, solver: str, leg_key: int, options_key: tuple) -> Collocation:
-    leg = _LEGS[leg_key]
-    return Collocation(kick_problem(leg), N, solver, dict(options_key))
+_TRANSCRIPTIONS: dict = {}
 
 
-_LEGS: dict[int, Leg] = {}
+def _cached(objects: tuple, settings: tuple, build) -> Collocation:
+    """A transcription built once per (objects by identity, settings) and reused; the cache
+    holds the objects, so an identity is never reused while its entry exists."""
+    key = (tuple(id(o) for o in objects), settings)
+    if key not in _TRANSCRIPTIONS:
+        if len(_TRANSCRIPTIONS) >= 48:
+            _TRANSCRIPTIONS.pop(next(iter(_TRANSCRIPTIONS)))     # oldest first
+        _TRANSCRIPTIONS[key] = (objects, build())
+    return _TRANSCRIPTIONS[key][1]
 
 
 def kick_transcription(N: int = 60, solver: str = "ipopt", leg: Leg | None = None,
                        options: dict | None = None) -> Collocation:
     """The kick's NLP on N grid points, built once per (N, solver, leg, options) and reused."""
     leg = leg or _default_leg()
-    _LEGS[id(leg)] = leg
-    return _kick_transcription(int(N), solver, id(leg), tuple(sorted((options or {}).items())))
+    settings = ("kick", int(N), solver, tuple(sorted((options or {}).items())))
+    return _cached((leg,), settings,
+                   lambda: Collocation(kick_problem(leg), int(N), solver, options))
 
 
 @lru_cache(maxsize=1)
@@ -159,22 +165,17 @@ def track_motion(measured, c: float = DEFAULT_EFFORT_WEIGHT, N: int = 60,
     return colloc.solve(start, parameters={"c": c}, raise_on_failure=raise_on_failure)
 
 
-_TRACKING: dict = {}
-
-
 def tracking_transcription(measured, N: int = 60, leg: Leg | None = None,
                            solver: str = "ipopt", options: dict | None = None,
                            initial_calcium: float | None = None,
                            fix_initial_velocity: bool = True) -> Collocation:
     """The analysis NLP for ``measured`` on N points, built once and reused for every c."""
-    key = (id(measured), int(N), id(leg), solver, tuple(sorted((options or {}).items())),
-           initial_calcium, fix_initial_velocity)
-    if key not in _TRACKING:
-        if len(_TRACKING) > 32:
-            _TRACKING.clear()
-        problem = tracking_problem(measured, leg, initial_calcium, fix_initial_velocity)
-        _TRACKING[key] = (measured, Collocation(problem, N, solver, options))
-    return _TRACKING[key][1]
+    leg = leg or _default_leg()
+    settings = ("tracking", int(N), solver, tuple(sorted((options or {}).items())),
+                initial_calcium, fix_initial_velocity)
+    return _cached((measured, leg), settings, lambda: Collocation(
+        tracking_problem(measured, leg, initial_calcium, fix_initial_velocity), int(N), solver,
+        options))
 
 
 def rms_error_deg(solution: Solution, measured, n: int = 400) -> tuple[float, float]:

@@ -152,8 +152,9 @@ def stick_frames(leg, solution, n: int = 9, ax=None):
 
 
 def kick_animation(leg, solutions, labels=None, frames: int = 30):
-    """A frame player (``FuncAnimation.to_jshtml``, works in static HTML) of one or several
-    solutions side by side: stick figure and joint angles up to the current time."""
+    """A frame player (``FuncAnimation.to_jshtml``, works in static HTML): the stick figure of
+    the first solution moving, beside the joint angles of all given solutions with a cursor
+    at the current time."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation
 
