@@ -416,17 +416,17 @@ class Collocation:
         inputs, v, defect, J = self._interval()
         lam, sigma = ca.SX.sym("lam", nx), ca.SX.sym("sigma")
         seg_val = ca.Function("dircol_seg_val", inputs, [defect, J])
-        seg_jac = ca.Function("dircol_seg_jac", inputs,
-                              [defect, J, ca.jacobian(defect, v), ca.gradient(J, v)])
+        seg_jac = ca.Function("dircol_seg_jac", inputs, [defect, ca.jacobian(defect, v)])
+        seg_grad = ca.Function("dircol_seg_grad", inputs, [J, ca.gradient(J, v)])
         seg_hess = ca.Function("dircol_seg_hess", inputs + [lam, sigma],
                                [ca.triu(ca.hessian(sigma * J + ca.dot(lam, defect), v)[0])])
-        functions = [seg_val, seg_jac, seg_hess]
+        functions = [seg_val, seg_jac, seg_grad, seg_hess]
         if self.backend == "compiled":
             from .codegen import compiled
             functions = compiled(functions, "dircol_interval")
-        seg_val, seg_jac, seg_hess = (fn.map(n_int) for fn in functions)
-        jac_sp, grad_sp = functions[1].sparsity_out(2), functions[1].sparsity_out(3)
-        hess_sp = functions[2].sparsity_out(0)
+        seg_val, seg_jac, seg_grad, seg_hess = (fn.map(n_int) for fn in functions)
+        jac_sp, grad_sp = functions[1].sparsity_out(1), functions[2].sparsity_out(1)
+        hess_sp = functions[3].sparsity_out(0)
 
         w, pp, Z, tf, p, R, Rc = self._symbols(ca.MX)
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
@@ -471,7 +471,8 @@ class Collocation:
         D, Jk = seg_val(*args)
         f = ca.sum2(Jk) + f_rest
         g = ca.vertcat(ca.vec(D), g_rest)
-        Dj, Jj, JD, GJ = seg_jac(*args)
+        Dj, JD = seg_jac(*args)
+        Jj, GJ = seg_grad(*args)
         grad_f = ca.Function("nlp_grad_f", [w, pp], [ca.sum2(Jj) + f_rest,
                                                      grad_asm([GJ, grad_rest])],
                              ["x", "p"], ["f", "grad_f_x"])
